@@ -1,0 +1,61 @@
+"""Configuration: YAML -> frozen, validated :class:`Config` (see ``schema``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from rmpf_link.config.loader import ConfigError, InvalidValue, build, load_yaml, to_dict
+from rmpf_link.config.schema import (
+    AutopilotLinkConfig,
+    Config,
+    ControllerConfig,
+    DaemonConfig,
+    DemoConfig,
+    EstimatorConfig,
+    LimitsConfig,
+    ObserverConfig,
+    PathConfig,
+    SafetyConfig,
+    TargetBoundsConfig,
+    TargetLinkConfig,
+    TargetSimConfig,
+    VehicleSimConfig,
+)
+
+__all__ = [
+    "AutopilotLinkConfig",
+    "Config",
+    "ConfigError",
+    "ControllerConfig",
+    "DaemonConfig",
+    "DemoConfig",
+    "EstimatorConfig",
+    "InvalidValue",
+    "LimitsConfig",
+    "ObserverConfig",
+    "PathConfig",
+    "SafetyConfig",
+    "TargetBoundsConfig",
+    "TargetLinkConfig",
+    "TargetSimConfig",
+    "VehicleSimConfig",
+    "config_from_dict",
+    "load_config",
+    "to_dict",
+]
+
+
+def config_from_dict(data: dict[str, Any], source: str = "<dict>") -> Config:
+    """Build and validate a :class:`Config` from plain data (missing keys take defaults)."""
+    return build(Config, data, source=source)
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """Load a YAML file into a :class:`Config`; ``None`` gives the defaults.
+
+    Raises :class:`ConfigError` naming the file, the key, what was found and what is allowed.
+    """
+    if path is None:
+        return Config()
+    return config_from_dict(load_yaml(path), source=str(path))
