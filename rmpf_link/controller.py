@@ -14,7 +14,7 @@ Order inside a tick (the authors' implementation, REFERENCE section 2):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -44,6 +44,8 @@ class LawParams:
     observer_rotational: tuple[float, float] = (2 * 0.168, 0.168**2)
     u_min: Array | None = None  # per channel; defaults from the paper's limits
     u_max: Array | None = None
+    delta: Array = field(init=False, repr=False)  # derived: Delta_eps of (7)
+    delta_pinv: Array = field(init=False, repr=False)  # derived: its pseudo-inverse, used in (8)
 
     def __post_init__(self) -> None:
         n = self.epsilon_m.shape[0]

@@ -1,0 +1,47 @@
+"""The functional core imports no network or MAVLink library and reads no clock."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE_MODULES = [
+    "rmpf_link.geometry",
+    "rmpf_link.paths",
+    "rmpf_link.laws",
+    "rmpf_link.observers",
+    "rmpf_link.controller",
+    "rmpf_link.feasibility",
+    "rmpf_link.config",
+    "rmpf_link.estimation",
+    "rmpf_link.codec",
+    "rmpf_link.geodesy",
+]
+FORBIDDEN = ("zenoh", "pymavlink", "socket", "threading", "asyncio")
+
+
+def test_core_imports_no_io_library():
+    code = (
+        "import sys, importlib\n"
+        f"for m in {CORE_MODULES!r}:\n"
+        "    try:\n        importlib.import_module(m)\n"
+        "    except ModuleNotFoundError as e:\n        if e.name != m: raise\n"
+        f"bad = [m for m in sys.modules if m.split('.')[0] in {FORBIDDEN!r}]\n"
+        "print(','.join(bad))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "", f"core pulled in: {out.stdout.strip()}"
+
+
+def test_core_reads_no_clock():
+    for mod in CORE_MODULES:
+        rel = Path(*mod.split("."))
+        files = [ROOT / f"{rel}.py"] if (ROOT / f"{rel}.py").exists() else sorted((ROOT / rel).glob("*.py"))
+        for f in files:
+            tree = ast.parse(f.read_text())
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "time":
+                    raise AssertionError(f"{f.relative_to(ROOT)}:{node.lineno} reads the clock (time.{node.attr})")
