@@ -14,6 +14,7 @@ import stat
 from pathlib import Path
 
 KEY_BYTES = 32
+MAX_KEY_FILE_BYTES = 4096
 
 
 class KeyFileError(ValueError):
@@ -40,8 +41,8 @@ def load_key_file(path: str | os.PathLike[str]) -> bytes:
         raise KeyFileError(f"key file {p}: not found") from None
     except OSError as exc:
         raise KeyFileError(f"key file {p}: cannot open ({exc.strerror})") from None
-    with os.fdopen(fd, "rb") as f:
-        st = os.fstat(f.fileno())
+    try:
+        st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
             raise KeyFileError(f"key file {p}: not a regular file")
         mode = stat.S_IMODE(st.st_mode)
@@ -50,7 +51,11 @@ def load_key_file(path: str | os.PathLike[str]) -> bytes:
                 f"key file {p}: mode {mode:04o} lets group or others access it; "
                 f"fix with: chmod 600 {p}"
             )
-        raw = f.read()
+        raw = os.read(fd, MAX_KEY_FILE_BYTES + 1)
+    finally:
+        os.close(fd)
+    if len(raw) > MAX_KEY_FILE_BYTES:
+        raise KeyFileError(f"key file {p}: larger than {MAX_KEY_FILE_BYTES} bytes, not a passphrase file")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:

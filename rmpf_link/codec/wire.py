@@ -320,6 +320,8 @@ def decode_sample(data: bytes, key: bytes | None = None) -> TargetSample:
     With ``key`` a tag is required and must match (else :class:`BadTag`); without a key a tag,
     if present, is not checked. Raises only :class:`DecodeError` subclasses for bad bytes.
     """
+    if key is not None:
+        _check_key(key)
     n = len(data)
     if n < FIXED_BYTES:
         _raise_short(data)
@@ -332,7 +334,6 @@ def decode_sample(data: bytes, key: bytes | None = None) -> TargetSample:
         cls = Truncated if n < expected else TrailingBytes
         raise cls(f"sample is {n} bytes: flags 0x{flags:04x} need exactly {expected}")
     if key is not None:
-        _check_key(key)
         if not flags & FLAG_TAG:
             raise BadTag("tag missing: a key is configured, so samples must be signed")
         if not hmac.compare_digest(hmac.digest(key, data[:signed], "sha256"), data[signed:]):
