@@ -224,3 +224,23 @@ def path_from_config(cfg: "PathConfig") -> Path:  # noqa: F821 - typed by name t
     if t == "tilted_circle":
         return TiltedCircle(cfg.radius_m, cfg.tilt_rad, cfg.depth_m, cfg.phase_rad, cfg.direction)
     raise ValueError(f"unknown path type {t!r}")
+
+
+def nearest_gamma(path: Path, point_t: Array, span_m: float = 1000.0, samples: int = 4001) -> float:
+    """The gamma in [-span, span] whose p_d^t(gamma) is nearest to ``point_t`` (target frame).
+
+    A coarse grid then a golden-section refinement around the best grid point.
+    """
+    grid = np.linspace(-span_m, span_m, samples)
+    d2 = [float(np.sum((path.position(g) - point_t) ** 2)) for g in grid]
+    k = int(np.argmin(d2))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, samples - 1)]
+    inv_phi = (math.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(40):
+        a = hi - inv_phi * (hi - lo)
+        b = lo + inv_phi * (hi - lo)
+        if np.sum((path.position(a) - point_t) ** 2) < np.sum((path.position(b) - point_t) ** 2):
+            hi = b
+        else:
+            lo = a
+    return 0.5 * (lo + hi)

@@ -1,0 +1,212 @@
+"""The daemon's logic between the links, without I/O: messages in, messages and log records out.
+
+:class:`DaemonEngine` owns :class:`~rmpf_link.daemon.guidance.Guidance` and
+:class:`~rmpf_link.links.autopilot_client.AutopilotClient`. The shell feeds it MAVLink
+messages and target payloads with their arrival times and calls :meth:`DaemonEngine.tick`
+at the loop rate; it sends what the tick returns and appends the record to the flight log.
+
+Engagement rules (README, "Engagement and safety"):
+- it streams only in ENGAGED / TARGET_LOST, i.e. while the HEARTBEAT says armed + guided;
+- with ``auto_engage`` it arms and switches to guided itself only at start-up, only a vehicle
+  it first saw *disarmed*, retrying every ``engage_retry_s`` until the HEARTBEAT agrees (an ACK
+  is not proof); once the vehicle has been engaged, or a pilot holds it armed in another mode,
+  auto-engage is off for good (a pilot's take-over is never undone);
+- a restarted daemon finding the vehicle armed + guided simply resumes streaming.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from rmpf_link.codec.wire import TargetSample
+from rmpf_link.config import Config
+from rmpf_link.daemon.guidance import Guidance, TickResult, VehicleStatus
+from rmpf_link.daemon.intake import Verdict
+from rmpf_link.daemon.states import State
+from rmpf_link.links.autopilot_client import AutopilotClient
+
+NAMED_VALUE_PERIOD_S = 1.0
+
+
+@dataclass
+class TickOutput:
+    messages: list[mav.MAVLink_message]
+    record: dict[str, Any]
+    result: TickResult
+    log_lines: list[str] = field(default_factory=list)  # human-readable events (transitions, engage)
+
+
+class DaemonEngine:
+    def __init__(self, cfg: Config, hmac_key: bytes | None = None, auto_engage: bool | None = None) -> None:
+        self.cfg = cfg
+        self.guidance = Guidance(cfg, hmac_key=hmac_key)
+        self.client = AutopilotClient(cfg.autopilot_link, n=cfg.controller.n)
+        self.auto_engage = cfg.daemon.auto_engage if auto_engage is None else auto_engage
+        self._engage_allowed = self.auto_engage
+        self._next_engage_s = -math.inf
+        self._next_named_s = -math.inf
+        self._seen_vehicle = False
+        self._was_engaged = False
+        self.engage_requests_sent = 0
+        self._pending_lines: list[str] = []
+
+    # ------------------------------------------------------------------ inputs
+    def on_mavlink(self, msg: mav.MAVLink_message, now_s: float) -> None:
+        self.client.on_message(msg, now_s)
+        if msg.get_type() == "GPS_GLOBAL_ORIGIN":
+            self.guidance.intake.origin = self.client.view.origin
+
+    def on_target_bytes(self, payload: bytes, now_s: float, wall_minus_mono_s: float) -> Verdict:
+        return self.guidance.on_target_bytes(payload, now_s, wall_minus_mono_s)
+
+    def on_target_sample(
+        self, sample: TargetSample, now_s: float, wall_minus_mono_s: float, authenticated: bool = False
+    ) -> Verdict:
+        return self.guidance.on_target_sample(sample, now_s, wall_minus_mono_s, authenticated)
+
+    # ------------------------------------------------------------------ the tick
+    def vehicle_status(self, now_s: float) -> VehicleStatus:
+        c = self.client
+        return VehicleStatus(c.heartbeat_age_s(now_s), c.view.armed, c.guided, c.pose(), c.pose_age_s(now_s))
+
+    def tick(self, now_s: float) -> TickOutput:
+        c = self.client
+        messages = c.poll(now_s)
+        lines, self._pending_lines = self._pending_lines, []
+        vehicle = self.vehicle_status(now_s)
+        self._auto_engage_rules(now_s, vehicle, lines)
+        result = self.guidance.tick(now_s, vehicle)
+        if result.transition is not None:
+            t = result.transition
+            line = f"{t.old.value} -> {t.new.value}: {t.reason}"
+            lines.append(line)
+            severity = mav.MAV_SEVERITY_WARNING if t.new in (State.TARGET_LOST, State.HOLDING, State.DISCONNECTED) else mav.MAV_SEVERITY_INFO
+            messages.append(c.statustext(f"RMPF {t.new.value}: {t.reason}", severity))
+        if result.state in (State.ENGAGED, State.TARGET_LOST):
+            self._was_engaged = True
+            self._engage_allowed = False
+        if self._engage_allowed and result.state == State.STANDBY and result.estimate.status != "uninitialised":
+            if c.dialect == "px4":
+                messages.append(c.zero_setpoint(now_s))  # PX4 takes OFFBOARD only with a setpoint stream
+            if now_s >= self._next_engage_s and vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s:
+                reqs = c.engage_requests()
+                if reqs:
+                    messages.extend(reqs)
+                    self.engage_requests_sent += 1
+                    lines.append("auto-engage: requesting " + ", ".join(_describe(m) for m in reqs))
+                self._next_engage_s = now_s + self.cfg.daemon.engage_retry_s
+        if result.command is not None and vehicle.pose is not None:
+            messages.append(c.setpoint(result.command, self._send_pose(vehicle, result), now_s))
+        if result.step is not None and now_s >= self._next_named_s:
+            messages.extend(c.named_values(now_s, {"rmpf_err": result.step.e_norm_m, "rmpf_gdot": result.step.gamma_dot}))
+            self._next_named_s = now_s + NAMED_VALUE_PERIOD_S
+        return TickOutput(messages, self._record(now_s, vehicle, result), result, lines)
+
+    def _send_pose(self, vehicle: VehicleStatus, result: TickResult):
+        return vehicle.pose
+
+    def _auto_engage_rules(self, now_s: float, vehicle: VehicleStatus, lines: list[str]) -> None:
+        fresh = vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s
+        if not fresh:
+            return
+        if not self._seen_vehicle:
+            self._seen_vehicle = True
+            if self._engage_allowed and vehicle.armed and not vehicle.guided:
+                self._engage_allowed = False
+                lines.append("auto-engage off: the vehicle is armed in another mode (a pilot has it)")
+        if self._was_engaged and not vehicle.guided and self._engage_allowed:
+            self._engage_allowed = False
+
+    # ------------------------------------------------------------------ log record
+    def _record(self, now_s: float, vehicle: VehicleStatus, r: TickResult) -> dict[str, Any]:
+        g = self.guidance
+        est = r.estimate
+        rec: dict[str, Any] = {
+            "t": round(now_s, 6),
+            "state": r.state.value,
+            "armed": vehicle.armed,
+            "guided": vehicle.guided,
+            "hb_age_s": _num(vehicle.heartbeat_age_s),
+            "pose_age_s": _num(vehicle.pose_age_s),
+            "target": {
+                "status": est.status,
+                "age_s": _num(est.age_s),
+                "pos_ned_m": _vec(est.pos_ned_m),
+                "heading_rad": _num(est.heading_rad),
+                "vel_ned_m_s": _vec(est.vel_ned_m_s),
+                "yaw_rate_rad_s": _num(est.yaw_rate_rad_s),
+                "cov_diag": _vec(np.diag(est.cov)) if est.cov.size else [],
+            },
+            "link": {
+                "accepted": g.intake.accepted,
+                "rejected": g.intake.rejected_total,
+                "lost_seq": g.intake.lost_seq,
+            },
+        }
+        if vehicle.pose is not None:
+            rec["vehicle"] = {"pos_ned_m": _vec(vehicle.pose.pos_ned_m), "heading_rad": _num(vehicle.pose.heading_rad)}
+        if r.step is not None:
+            s = r.step
+            rec["mpf"] = {
+                "gamma": _num(s.gamma),
+                "gamma_dot": _num(s.gamma_dot),
+                "g_err": _num(s.g_err),
+                "eta": _num(s.eta),
+                "e_v": _vec(s.e_v),
+                "e_norm_m": _num(s.e_norm_m),
+                "u_raw": _vec(s.u_raw),
+                "u_sat": _vec(s.u_cmd),
+                "u_sent": _vec(r.command) if r.command is not None else None,
+                "w_v": _vec(s.w_v),
+                "d_hat_body": _vec(s.d_hat_body),
+                "d_v_hat_ned_m_s": _vec(s.d_v_hat_ned_m_s),
+                "d_w_hat_rad_s": _num(s.d_w_hat_rad_s),
+                "p_d_ned_m": _vec(s.p_d_ned_m),
+            }
+        if r.override:
+            rec["override"] = r.override
+        if r.transition is not None:
+            rec["transition"] = {"from": r.transition.old.value, "to": r.transition.new.value, "reason": r.transition.reason}
+        return rec
+
+    def summary(self, duration_s: float) -> dict[str, Any]:
+        """The ``summary.json`` of a run."""
+        g = self.guidance
+        return {
+            "duration_s": duration_s,
+            "setpoints_sent": g.setpoints,
+            "target_samples_accepted": g.intake.accepted,
+            "target_samples_rejected": g.intake.rejected_total,
+            "target_rejections": dict(g.intake.rejected),
+            "estimator_counters": dict(g.estimator.counters),
+            "time_in_state_s": {k: round(v, 3) for k, v in g.time_in_state_s.items()},
+            "final_state": g.state.value,
+            "mpf_error_m": g.mpf_error_summary(),
+            "transitions": [{"from": t.old.value, "to": t.new.value, "reason": t.reason} for t in g.transitions],
+            "engage_requests_sent": self.engage_requests_sent,
+            "standoff_overrides": g.standoff_overrides,
+            "autopilot": {"dialect": self.client.dialect, **self.client.counters},
+        }
+
+
+def _describe(msg: mav.MAVLink_message) -> str:
+    if msg.get_type() == "COMMAND_LONG":
+        if msg.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            return "arm"
+        if msg.command == mav.MAV_CMD_DO_SET_MODE:
+            return f"mode {int(msg.param2)}"
+    return msg.get_type()
+
+
+def _num(x: float) -> float | None:
+    x = float(x)
+    return round(x, 6) if math.isfinite(x) else None
+
+
+def _vec(a: np.ndarray) -> list[float | None]:
+    return [_num(v) for v in np.asarray(a, dtype=float).ravel()]

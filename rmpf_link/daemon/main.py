@@ -1,0 +1,123 @@
+"""``rmpf-link run``: the guidance daemon (the process shell: links, signals, log directory).
+
+Exit codes: 0 after SIGINT/SIGTERM (streaming stopped, links closed, ``summary.json`` written);
+2 on bad usage or bad configuration, before anything is sent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+from rmpf_link import __version__
+from rmpf_link.codec.keys import KeyFileError, load_key_file
+from rmpf_link.config import Config, ConfigError, load_config, to_dict
+from rmpf_link.daemon.clock import SystemClock
+from rmpf_link.daemon.engine import DaemonEngine
+from rmpf_link.daemon.health import StatusWriter
+from rmpf_link.daemon.loop import GuidanceLoop, dump_json
+from rmpf_link.feasibility import check_config
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", help="YAML configuration (default: the built-in defaults = config/default.yaml)")
+    p.add_argument("--mavlink", help="pymavlink connection string, e.g. udpin:127.0.0.1:14551 or tcp:127.0.0.1:5760")
+    p.add_argument("--target", help="target URI: udp://HOST:PORT, zenoh://LOCATOR, zenoh+client://LOCATOR, mavlink+udp://HOST:PORT")
+    p.add_argument("--log", help="log directory (default ./rmpf-logs/<UTC timestamp>/)")
+    p.add_argument("--auto-engage", action="store_true", help="arm and switch to GUIDED/OFFBOARD at start-up")
+
+
+def _fail(msg: str) -> int:
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def _settings(args: argparse.Namespace) -> tuple[Config, bytes | None, bytes | None]:
+    cfg = load_config(args.config)
+    with_overrides: dict[str, Any] = to_dict(cfg)
+    if args.mavlink:
+        with_overrides["autopilot_link"]["uri"] = args.mavlink
+    if args.target:
+        with_overrides["target_link"]["uri"] = args.target
+    if args.auto_engage:
+        with_overrides["daemon"]["auto_engage"] = True
+    from rmpf_link.config import config_from_dict
+
+    cfg = config_from_dict(with_overrides, source=args.config or "<defaults + command line>")
+    target_key = load_key_file(cfg.target_link.hmac_key_file) if cfg.target_link.hmac_key_file else None
+    signing_key = load_key_file(cfg.autopilot_link.signing_key_file) if cfg.autopilot_link.signing_key_file else None
+    return cfg, target_key, signing_key
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        cfg, target_key, signing_key = _settings(args)
+        from rmpf_link.links.target_sources import open_target_source, parse_target_uri
+
+        parse_target_uri(cfg.target_link.uri)
+    except (ConfigError, KeyFileError) as exc:
+        return _fail(str(exc))
+    except ValueError as exc:
+        return _fail(f"--target: {exc}")
+    check_config(cfg, source=args.config or "<defaults>")
+
+    log_dir = Path(args.log or cfg.daemon.log_dir or Path("rmpf-logs") / dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+
+    from rmpf_link.daemon.flightlog import FlightLog
+    from rmpf_link.links.mavlink_transport import PymavlinkTransport
+
+    clock = SystemClock()
+    started_mono = clock.monotonic()
+    log = FlightLog(log_dir)
+    log.write_header({"config": to_dict(cfg), "started_unix_s": clock.wall(), "rmpf_link_version": __version__})
+    engine = DaemonEngine(cfg, hmac_key=target_key)
+    try:
+        mav_link = PymavlinkTransport(
+            cfg.autopilot_link.uri,
+            cfg.autopilot_link.source_system,
+            cfg.autopilot_link.source_component,
+            signing_key=signing_key,
+            signing_unix_s=clock.wall(),
+        )
+    except OSError as exc:
+        log.close()
+        return _fail(f"--mavlink {cfg.autopilot_link.uri}: {exc}")
+    try:
+        target = open_target_source(cfg.target_link, clock)
+    except (OSError, ValueError) as exc:
+        mav_link.close()
+        log.close()
+        return _fail(f"--target {cfg.target_link.uri}: {exc}")
+
+    status = StatusWriter(log_dir / "status.json")
+    loop = GuidanceLoop(engine, mav_link, target, clock, log, on_event=lambda line: print(line, flush=True))
+    print(f"READY mavlink={cfg.autopilot_link.uri} target={cfg.target_link.uri} log={log_dir}", flush=True)
+
+    def should_stop() -> bool:
+        now = clock.monotonic()
+        status.maybe_write(now, clock.wall(), engine)
+        return stop.is_set()
+
+    try:
+        loop.run_until(should_stop)
+    finally:
+        target.close()
+        mav_link.close()
+        duration = clock.monotonic() - started_mono
+        summary = engine.summary(duration)
+        summary["loop"] = {"ticks": loop.stats.ticks, "overruns": loop.stats.overruns}
+        dump_json(str(log_dir / "summary.json"), summary)
+        status.write(clock.monotonic(), clock.wall(), engine, stopped=True)
+        log.close()
+    print(f"stopped: {engine.guidance.state.value}, {summary['setpoints_sent']} setpoints, summary {log_dir / 'summary.json'}", flush=True)
+    return 0

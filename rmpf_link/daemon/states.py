@@ -1,0 +1,75 @@
+"""The engagement state machine a pilot can trust (pure: inputs in, state and reasons out).
+
+States:
+- ``DISCONNECTED``: no autopilot heartbeat within the heartbeat timeout.
+- ``STANDBY``: autopilot alive but not armed + GUIDED (PX4: OFFBOARD), or no target yet.
+- ``ENGAGED``: streaming setpoints, target fresh.
+- ``TARGET_LOST``: streaming on the paper's fallback (target held at the last received pose
+  with zero velocities) after the estimator timeout.
+- ``HOLDING``: not streaming: the target stayed lost for ``hold_timeout_s`` more, or the vehicle
+  left the safety envelope; the autopilot's own guided timeout holds station (ArduPilot) or its
+  offboard-loss failsafe acts (PX4). Recovers to ENGAGED when the target returns / the vehicle is
+  back inside the envelope.
+
+Streaming happens only in ENGAGED and TARGET_LOST, and only while the last heartbeat says armed
+and in the guided mode: a pilot switching away (take-over) stops the stream on the same tick.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+
+class State(str, enum.Enum):
+    DISCONNECTED = "DISCONNECTED"
+    STANDBY = "STANDBY"
+    ENGAGED = "ENGAGED"
+    TARGET_LOST = "TARGET_LOST"
+    HOLDING = "HOLDING"
+
+
+STREAMING_STATES = frozenset({State.ENGAGED, State.TARGET_LOST})
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """What the state machine looks at on a tick."""
+
+    heartbeat_fresh: bool
+    armed: bool
+    guided: bool
+    pose_fresh: bool
+    target_status: str  # "uninitialised" | "tracking" | "lost"
+    target_lost_for_s: float  # time since the estimator declared the target lost (0 if not lost)
+    hold_timeout_s: float
+    envelope_violation: str | None  # reason, e.g. "range from target 612 m > 500 m"
+
+
+@dataclass(frozen=True)
+class Transition:
+    old: State
+    new: State
+    reason: str
+
+
+def next_state(current: State, x: Inputs) -> tuple[State, str]:
+    """The state for this tick and the reason for it (the reason matters only when it changes)."""
+    if not x.heartbeat_fresh:
+        return State.DISCONNECTED, "autopilot heartbeat lost"
+    if not (x.armed and x.guided):
+        what = "disarmed" if not x.armed else "not in the guided mode"
+        return State.STANDBY, f"vehicle {what}"
+    if x.target_status == "uninitialised":
+        return State.STANDBY, "no target yet"
+    if not x.pose_fresh:
+        return State.STANDBY, "vehicle pose stale (no LOCAL_POSITION_NED/ATTITUDE)"
+    if x.envelope_violation is not None:
+        return State.HOLDING, f"safety envelope: {x.envelope_violation}"
+    if x.target_status == "lost":
+        if x.target_lost_for_s >= x.hold_timeout_s:
+            return State.HOLDING, f"target lost for {x.target_lost_for_s:.0f} s more than the estimator timeout"
+        return State.TARGET_LOST, "target timed out: holding it at its last received pose"
+    if current in (State.TARGET_LOST, State.HOLDING):
+        return State.ENGAGED, "target re-acquired"
+    return State.ENGAGED, "armed, guided and target tracked"

@@ -1,0 +1,153 @@
+"""MAVLink 2 transports chosen by URI: pymavlink connection strings, and an in-memory loopback.
+
+Both expose the same small protocol: ``send(msg)`` (packs with this end's system/component
+ids, sequence and signing; returns the raw bytes), ``recv() -> list[(msg, raw)]`` (never
+blocks), ``fileno()`` (for ``select``; -1 when there is none) and ``close()``. Frames that fail
+the signature check are counted in ``rejected`` and never returned.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MAVLINK20", "1")  # before pymavlink.mavutil: speak MAVLink 2 from the first frame
+os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
+
+from collections import deque  # noqa: E402
+from typing import Protocol  # noqa: E402
+
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+SIGNING_EPOCH_UNIX_S = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
+
+
+class MavlinkTransport(Protocol):
+    rejected: int
+
+    def send(self, msg: mav.MAVLink_message) -> bytes: ...
+
+    def recv(self) -> list[tuple[mav.MAVLink_message, bytes]]: ...
+
+    def fileno(self) -> int: ...
+
+    def close(self) -> None: ...
+
+
+def signing_timestamp(unix_s: float) -> int:
+    """A MAVLink 2 signing timestamp (10 us units since 2015-01-01) for a UNIX time."""
+    return int(max(unix_s - SIGNING_EPOCH_UNIX_S, 0.0) * 100_000)
+
+
+class PymavlinkTransport:
+    """A pymavlink connection (``udpin:``, ``udpout:``, ``tcp:``, ``tcpin:``, serial ...)."""
+
+    def __init__(
+        self,
+        uri: str,
+        source_system: int,
+        source_component: int,
+        signing_key: bytes | None = None,
+        signing_unix_s: float | None = None,
+        accept_unsigned: bool = False,
+    ) -> None:
+        self.uri = uri
+        self.conn = mavutil.mavlink_connection(
+            uri, source_system=source_system, source_component=source_component, dialect="ardupilotmega"
+        )
+        self.rejected = 0
+        if signing_key is not None:
+            self.conn.setup_signing(
+                signing_key,
+                sign_outgoing=True,
+                allow_unsigned_callback=(lambda _m, _id: True) if accept_unsigned else None,
+                initial_timestamp=None if signing_unix_s is None else signing_timestamp(signing_unix_s),
+            )
+
+    def send(self, msg: mav.MAVLink_message) -> bytes:
+        self.conn.mav.send(msg)
+        return bytes(msg.get_msgbuf())
+
+    def recv(self) -> list[tuple[mav.MAVLink_message, bytes]]:
+        out = []
+        while True:
+            msg = self.conn.recv_match(blocking=False)
+            if msg is None:
+                return out
+            if msg.get_type() == "BAD_DATA":
+                if "signature" in str(getattr(msg, "reason", "")).lower():
+                    self.rejected += 1
+                continue
+            out.append((msg, bytes(msg.get_msgbuf())))
+
+    def fileno(self) -> int:
+        port = getattr(self.conn, "port", None)
+        try:
+            return port.fileno() if port is not None else self.conn.fd
+        except (AttributeError, OSError, ValueError):
+            return -1
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+class _Codec:
+    """One end of a loopback: a pymavlink MAVLink codec whose output goes to a byte queue."""
+
+    def __init__(self, outbox: deque[bytes], system: int, component: int) -> None:
+        self._outbox = outbox
+        self.mav = mav.MAVLink(self, srcSystem=system, srcComponent=component)
+        self.mav.robust_parsing = True
+
+    def write(self, data: bytes) -> None:
+        self._outbox.append(bytes(data))
+
+
+class LoopbackEnd:
+    """An in-memory MAVLink 2 endpoint: messages are packed and parsed for real, no sockets."""
+
+    def __init__(self, inbox: deque[bytes], outbox: deque[bytes], system: int, component: int) -> None:
+        self._inbox = inbox
+        self._codec = _Codec(outbox, system, component)
+        self.rejected = 0
+
+    @property
+    def mav(self) -> mav.MAVLink:
+        return self._codec.mav
+
+    def setup_signing(self, key: bytes, unix_s: float, accept_unsigned: bool = False) -> None:
+        s = self.mav.signing
+        s.secret_key, s.sign_outgoing, s.link_id = key, True, 0
+        s.timestamp = signing_timestamp(unix_s)
+        s.allow_unsigned_callback = (lambda _m, _id: True) if accept_unsigned else None
+
+    def send(self, msg: mav.MAVLink_message) -> bytes:
+        self.mav.send(msg)
+        return bytes(msg.get_msgbuf())
+
+    def recv(self) -> list[tuple[mav.MAVLink_message, bytes]]:
+        out = []
+        while self._inbox:
+            data = self._inbox.popleft()
+            for msg in self.mav.parse_buffer(data) or []:
+                if msg.get_type() == "BAD_DATA":
+                    if "signature" in str(getattr(msg, "reason", "")).lower():
+                        self.rejected += 1
+                    continue
+                out.append((msg, bytes(msg.get_msgbuf())))
+        return out
+
+    def fileno(self) -> int:
+        return -1
+
+    def close(self) -> None:
+        self._inbox.clear()
+
+
+def loopback_pair(
+    a_ids: tuple[int, int] = (1, 191), b_ids: tuple[int, int] = (1, 1)
+) -> tuple[LoopbackEnd, LoopbackEnd]:
+    """Two connected in-memory ends (e.g. companion and autopilot)."""
+    ab: deque[bytes] = deque()
+    ba: deque[bytes] = deque()
+    return LoopbackEnd(ba, ab, *a_ids), LoopbackEnd(ab, ba, *b_ids)

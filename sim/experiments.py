@@ -1,0 +1,168 @@
+"""``rmpf-sim experiment {paper,loss,outage,current}``: Sec. IV-D in lockstep, and beyond it.
+
+``paper`` runs nominal MPF, RMPF-FOSM and RMPF-FOSM-DO, each with the paper's estimator and
+the improved one (the coordinated-turn EKF), over seeds 0..N-1, in the scenario of
+:mod:`sim.scenario`, and writes the JSON schema of REFERENCE section 5 plus Fig. 9-like
+plots. ``loss``, ``outage`` and ``current`` sweep link loss, a minutes-long outage and the
+current speed. Runs are spread over the machine's cores (processes; each run is independent
+and seeded, so results do not depend on the worker count).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim import scenario
+from sim.scenario import CONTROLLERS, ESTIMATORS, RunResult, Scenario
+
+IMPROVED = ESTIMATORS["improved"]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", choices=["paper", "loss", "outage", "current"], help="which experiment")
+    p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per configuration (default 3)")
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds per run (default 900; outage 1500)")
+    p.add_argument("--json", help="write the results here (JSON)")
+    p.add_argument("--out", help="write plots (PNG) into this folder")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
+
+
+def _job(args: tuple[str, str, int, Scenario]) -> RunResult:
+    law, est, seed, sc = args
+    return scenario.run(law, est, seed, sc)
+
+
+def _map(jobs: list[tuple[str, str, int, Scenario]], workers: int) -> list[RunResult]:
+    if workers <= 1 or len(jobs) == 1:
+        return [_job(j) for j in jobs]
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
+        return list(pool.map(_job, jobs))
+
+
+def _mean(results: list[RunResult]) -> dict[str, float]:
+    keys = ("rms_error_m", "max_error_m", "chattering_v", "chattering_r")
+    return {k: float(np.mean([getattr(r, k) for r in results])) for k in keys}
+
+
+def _table(rows: list[tuple[str, dict[str, float]]], title: str) -> str:
+    lines = [title, f"{'configuration':28s} {'rms [m]':>8s} {'max [m]':>8s} {'chat_v':>8s} {'chat_r':>8s}"]
+    for name, m in rows:
+        lines.append(
+            f"{name:28s} {m['rms_error_m']:8.3f} {m['max_error_m']:8.3f} {m['chattering_v']:8.3f} {m['chattering_r']:8.3f}"
+        )
+    return "\n".join(lines)
+
+
+def experiment_paper(seeds: int, duration_s: float, workers: int) -> dict[str, Any]:
+    sc = Scenario(duration_s=duration_s)
+    combos = [(law, est_name) for law in CONTROLLERS for est_name in ESTIMATORS]
+    jobs = [(law, ESTIMATORS[e], s, sc) for law, e in combos for s in range(seeds)]
+    res = _map(jobs, workers)
+    results = {f"{law}/{e}": _mean(res[i * seeds : (i + 1) * seeds]) for i, (law, e) in enumerate(combos)}
+    # Remark III.2: with the observer, a smaller rho suffices
+    small = [(("fosm_do", IMPROVED, s, replace(sc, rho_m_s=0.05))) for s in range(seeds)]
+    return {
+        "scenario": "paper",
+        "seeds": seeds,
+        "duration_s": duration_s,
+        "settle_s": sc.settle_s,
+        "improved_estimator": IMPROVED,
+        "results": results,
+        "remark_iii_2": {"fosm_do/improved rho=0.05": _mean(_map(small, workers))},
+    }
+
+
+def experiment_loss(seeds: int, duration_s: float, workers: int) -> dict[str, Any]:
+    grid = [(rate, burst) for rate in (0.0, 0.1, 0.3, 0.5, 0.7, 0.9) for burst in (1.0, 5.0, 20.0)]
+    out: dict[str, Any] = {"scenario": "loss", "seeds": seeds, "duration_s": duration_s, "settle_s": 300.0, "results": {}}
+    for est_name, est in ESTIMATORS.items():
+        jobs = [("fosm_do", est, s, Scenario(duration_s=duration_s, loss_rate=r, burst_length=b)) for r, b in grid for s in range(seeds)]
+        res = _map(jobs, workers)
+        for i, (r, b) in enumerate(grid):
+            out["results"][f"fosm_do/{est_name}/loss={r:.1f}/burst={b:g}"] = _mean(res[i * seeds : (i + 1) * seeds])
+    return out
+
+
+def experiment_outage(seeds: int, duration_s: float, workers: int) -> dict[str, Any]:
+    """A 5-minute outage from t = 400 s: the target is held after 10 s; re-convergence after."""
+    outage = (400.0, 300.0)
+    out: dict[str, Any] = {"scenario": "outage", "seeds": seeds, "duration_s": duration_s, "outage_s": list(outage), "results": {}}
+    end = outage[0] + outage[1]
+    for law in CONTROLLERS:
+        jobs = [(law, "paper", s, Scenario(duration_s=duration_s, settle_s=300.0, outage=outage, record=True)) for s in range(seeds)]
+        res = _map(jobs, workers)
+        times = []
+        for r in res:
+            t, e = r.series["t"], r.series["error_m"]
+            after = (t >= end)
+            ok = np.where(after & (e < 1.0))[0]
+            # re-convergence: first time after the link returns from which the error stays < 1 m for 30 s
+            rt = math.nan
+            for idx in ok:
+                win = (t >= t[idx]) & (t < t[idx] + 30.0)
+                if np.all(e[win] < 1.0):
+                    rt = float(t[idx] - end)
+                    break
+            times.append(rt)
+        out["results"][law] = {
+            "max_error_during_outage_m": float(np.mean([np.nanmax(r.series["error_m"][(r.series["t"] >= outage[0]) & (r.series["t"] < end)]) for r in res])),
+            "reconvergence_s": float(np.nanmean(times)) if not all(math.isnan(x) for x in times) else None,
+        }
+    return out
+
+
+def experiment_current(seeds: int, duration_s: float, workers: int) -> dict[str, Any]:
+    speeds = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
+    out: dict[str, Any] = {"scenario": "current", "seeds": seeds, "duration_s": duration_s, "rho_m_s": 0.2, "results": {}}
+    for law in CONTROLLERS:
+        jobs = []
+        for c in speeds:
+            comp = c / math.sqrt(2.0)
+            jobs += [(law, "paper", s, Scenario(duration_s=duration_s, current_ned_m_s=(comp, comp))) for s in range(seeds)]
+        res = _map(jobs, workers)
+        for i, c in enumerate(speeds):
+            m = _mean(res[i * seeds : (i + 1) * seeds])
+            m["rho_satisfies_10"] = 0.2 >= c  # ||d_v|| <= rho (the estimation-error terms of (10) aside)
+            out["results"][f"{law}/current={c:.1f}"] = m
+    return out
+
+
+EXPERIMENTS = {"paper": experiment_paper, "loss": experiment_loss, "outage": experiment_outage, "current": experiment_current}
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.seeds < 1:
+        print("error: --seeds must be >= 1", file=sys.stderr)
+        return 2
+    duration = args.duration if args.duration is not None else (1500.0 if args.name == "outage" else 900.0)
+    if duration <= 300.0:
+        print(f"error: --duration {duration:g} s must be longer than the 300 s settle time", file=sys.stderr)
+        return 2
+    data = EXPERIMENTS[args.name](args.seeds, duration, max(1, args.jobs))
+    if args.name in ("paper", "loss", "current"):
+        print(_table(list(data["results"].items()), f"experiment {args.name}: mean over {args.seeds} seed(s), t >= 300 s"))
+        if "remark_iii_2" in data:
+            print(_table(list(data["remark_iii_2"].items()), "Remark III.2: observer with a smaller rho"))
+    else:
+        for law, m in data["results"].items():
+            print(f"{law:10s} max error during outage {m['max_error_during_outage_m']:7.2f} m, re-convergence {m['reconvergence_s']} s")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    if args.out:
+        from sim.experiment_plots import plot_experiment
+
+        for p in plot_experiment(args.name, data, Path(args.out), duration):
+            print(f"wrote {p}")
+    return 0

@@ -1,0 +1,165 @@
+"""The paper scenario (REFERENCE section 5) run in lockstep, in-process: pure simulation, no I/O.
+
+Target exactly on a 60 m counter-clockwise loiter at 1 m/s, its pose measured at 1 Hz with
+noise (0.1 m^2, 1e-4 rad^2); the vehicle a unicycle with first-order inner loops (tau_v 1 s,
+tau_r 0.5 s), limits v_f in [0, 2.5] m/s, |w| <= 0.6 rad/s, in a current of 0.1 m/s north +
+0.1 m/s east, starting at rest at (100, -30) heading north; control at 10 Hz, plant RK4 at
+100 Hz. The MPF error is scored against the *true* target: ||p_bar_v - p_d|| with p_d from
+the true pose and the controller's gamma.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from rmpf_link.config import Config, ControllerConfig, EstimatorConfig
+from rmpf_link.controller import LawParams, MPFController, VehiclePose
+from rmpf_link.estimation import make_estimator
+from rmpf_link.estimation.types import TargetMeasurement
+from rmpf_link.geometry import rot2
+from rmpf_link.paths import Circle
+from sim.plants import PlanarParams, PlanarState, planar_rk4
+from sim.trajectories import ExactLoiter
+
+CONTROLLERS = ("nominal", "fosm", "fosm_do")
+ESTIMATORS = {"paper": "paper", "improved": "ct_ekf"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Every number of the paper scenario; change one to run a variant (loss, outage, current)."""
+
+    duration_s: float = 900.0
+    settle_s: float = 300.0
+    control_hz: float = 10.0
+    plant_hz: float = 100.0
+    meas_hz: float = 1.0
+    meas_var_pos_m2: float = 0.1
+    meas_var_heading_rad2: float = 1e-4
+    current_ned_m_s: tuple[float, float] = (0.1, 0.1)
+    vehicle_start: tuple[float, float, float] = (100.0, -30.0, 0.0)  # north, east, heading
+    tau_speed_s: float = 1.0
+    tau_yaw_rate_s: float = 0.5
+    loss_rate: float = 0.0  # Bernoulli loss of each target measurement
+    burst_length: float = 1.0  # mean burst length (Gilbert-Elliott) when loss_rate > 0
+    outage: tuple[float, float] | None = None  # (start_s, duration_s): no measurements
+    rho_m_s: float = 0.2
+    record: bool = False  # keep time series (for plots)
+
+
+@dataclass
+class RunResult:
+    rms_error_m: float
+    max_error_m: float
+    chattering_v: float
+    chattering_r: float
+    series: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def _controller_config(law: str, sc: Scenario) -> ControllerConfig:
+    base = Config().controller
+    return replace(base, law=law, rho_m_s=sc.rho_m_s)
+
+
+def _loss_mask(sc: Scenario, n: int, rng: np.random.Generator) -> np.ndarray:
+    """True where a measurement is delivered: Gilbert-Elliott bursts with the scenario's rate."""
+    keep = np.ones(n, dtype=bool)
+    if sc.loss_rate > 0.0:
+        if sc.burst_length <= 1.0:
+            keep = rng.random(n) >= sc.loss_rate
+        else:
+            p_bg = 1.0 / sc.burst_length  # bad -> good
+            p_gb = sc.loss_rate * p_bg / max(1.0 - sc.loss_rate, 1e-9)  # good -> bad
+            bad = rng.random() < sc.loss_rate
+            u = rng.random(n)
+            for k in range(n):
+                keep[k] = not bad
+                bad = (u[k] >= p_bg) if bad else (u[k] < p_gb)
+    return keep
+
+
+def run(law: str, estimator: str, seed: int, sc: Scenario = Scenario()) -> RunResult:
+    """One lockstep run; ``estimator`` is ``paper`` or ``ct_ekf``."""
+    if sc.duration_s <= sc.settle_s:
+        raise ValueError(f"duration {sc.duration_s} s must be longer than the settle time {sc.settle_s} s")
+    rng = np.random.default_rng(seed)
+    target = ExactLoiter()
+    path = Circle(20.0)
+    params = LawParams.from_config(_controller_config(law, sc))
+    ctl = MPFController(params, path)
+    est = make_estimator(replace(EstimatorConfig(), type=estimator))
+    plant = PlanarParams(sc.tau_speed_s, sc.tau_yaw_rate_s, 0.0, 2.5, 0.6)
+    inv_tv, inv_tr = 1.0 / plant.tau_speed_s, 1.0 / plant.tau_yaw_rate_s
+    dn, de = sc.current_ned_m_s
+    x = PlanarState(sc.vehicle_start[0], sc.vehicle_start[1], sc.vehicle_start[2], 0.0, 0.0)
+
+    n_ctrl = int(round(sc.duration_s * sc.control_hz))
+    sub = int(round(sc.plant_hz / sc.control_hz))
+    h = 1.0 / sc.plant_hz
+    dt = 1.0 / sc.control_hz
+    meas_every = int(round(sc.control_hz / sc.meas_hz))
+    n_meas = n_ctrl // meas_every + 1
+    keep = _loss_mask(sc, n_meas, rng)
+    noise_pos = rng.normal(0.0, math.sqrt(sc.meas_var_pos_m2), size=(n_meas, 2))
+    noise_psi = rng.normal(0.0, math.sqrt(sc.meas_var_heading_rad2), size=n_meas)
+    eps = params.epsilon_m
+
+    err = np.empty(n_ctrl)
+    u_hist = np.empty((n_ctrl, 2))
+    rec = {k: np.empty((n_ctrl, 2)) for k in ("vehicle", "target", "p_d", "target_est")} if sc.record else {}
+    for k in range(n_ctrl):
+        t = k * dt
+        if k % meas_every == 0:
+            j = k // meas_every
+            in_outage = sc.outage is not None and sc.outage[0] <= t < sc.outage[0] + sc.outage[1]
+            if keep[j] and not in_outage:
+                truth = target.at(t)
+                est.update(
+                    TargetMeasurement(
+                        t, np.array(truth.pos_ned_m[:2]) + noise_pos[j], truth.heading_rad + noise_psi[j], seq=j
+                    )
+                )
+        est.predict(t)
+        e_hat = est.estimate(t)
+        pose = VehiclePose(np.array([x[0], x[1]]), rot2(x[2]))
+        if e_hat.status == "uninitialised":
+            u = np.zeros(2)
+            err[k] = math.nan
+        else:
+            out = ctl.step(pose, e_hat.target_state(2), dt if k else 0.0)
+            u = out.u_cmd
+            truth = target.at(t)
+            p_d_true = np.array(truth.pos_ned_m[:2]) + rot2(truth.heading_rad) @ path.position(out.gamma)
+            err[k] = float(np.linalg.norm(pose.pos_ned_m + pose.rot @ eps - p_d_true))
+            if sc.record:
+                rec["p_d"][k] = p_d_true
+                rec["target"][k] = truth.pos_ned_m[:2]
+                rec["target_est"][k] = e_hat.pos_ned_m[:2]
+        if sc.record:
+            rec["vehicle"][k] = pose.pos_ned_m
+        u_hist[k] = u
+        vc = min(max(float(u[0]), 0.0), 2.5)
+        rc = min(max(float(u[1]), -0.6), 0.6)
+        n_, e_, psi, v, r = x
+        for _ in range(sub):
+            n_, e_, psi, v, r = planar_rk4(n_, e_, psi, v, r, vc, rc, dn, de, 0.0, h, inv_tv, inv_tr, 0.0)
+        x = PlanarState(n_, e_, math.remainder(psi, 2 * math.pi), v, r)
+
+    start = int(round(sc.settle_s * sc.control_hz))
+    window = err[start:]
+    span = sc.duration_s - sc.settle_s
+    du = np.abs(np.diff(u_hist[start:], axis=0)).sum(axis=0) / span
+    result = RunResult(
+        rms_error_m=float(np.sqrt(np.nanmean(window**2))),
+        max_error_m=float(np.nanmax(window)),
+        chattering_v=float(du[0]),
+        chattering_r=float(du[1]),
+    )
+    if sc.record:
+        result.series = {"t": np.arange(n_ctrl) * dt, "error_m": err, "u": u_hist, **rec}
+    return result
+
+
