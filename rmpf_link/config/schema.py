@@ -206,27 +206,27 @@ class EstimatorConfig:
     init_std_yaw_rate_rad_s: float = 0.1
     timeout_s: float = 10.0  # then: held at the last received pose, zero velocities
     history_s: float = 5.0  # how late a sample may be and still be fused at its source time
-    # ct_ekf only: continuous white-noise PSDs on speed, yaw rate and drift (tick-rate independent)
-    ct_speed_psd_m2_s3: float = 1e-3
-    ct_yaw_rate_psd_rad2_s3: float = 1e-6
-    ct_current_psd_m2_s3: float = 1e-6  # 0 with ct_init_std_current_m_s = 0: no drift states
+    # ct_ekf only (IMM of a cruise and a manoeuvre coordinated-turn EKF; see estimation/ct_ekf.py):
+    # continuous white-noise PSDs on speed, yaw rate and drift, so it is tick-rate independent
+    ct_cruise_speed_psd_m2_s3: float = 2e-5
+    ct_cruise_yaw_rate_psd_rad2_s3: float = 1e-7
+    ct_manoeuvre_speed_psd_m2_s3: float = 1e-2
+    ct_manoeuvre_yaw_rate_psd_rad2_s3: float = 1e-3
+    ct_cruise_sojourn_s: float = 120.0  # mean time in each mode (Markov switching)
+    ct_manoeuvre_sojourn_s: float = 10.0
+    ct_current_psd_m2_s3: float = 1e-7  # drift (current) random walk; 0 and ct_init_std_current_m_s 0: no drift
     ct_init_std_speed_m_s: float = 2.0
     ct_init_std_current_m_s: float = 0.3
-    ct_imm: bool = True
-    ct_manoeuvre_speed_psd_m2_s3: float = 1e-2
-    ct_manoeuvre_yaw_rate_psd_rad2_s3: float = 1e-4
-    ct_cruise_sojourn_s: float = 60.0
-    ct_manoeuvre_sojourn_s: float = 10.0
 
     def __post_init__(self) -> None:
         for name in (
-            "ct_speed_psd_m2_s3",
-            "ct_yaw_rate_psd_rad2_s3",
-            "ct_init_std_speed_m_s",
+            "ct_cruise_speed_psd_m2_s3",
+            "ct_cruise_yaw_rate_psd_rad2_s3",
             "ct_manoeuvre_speed_psd_m2_s3",
             "ct_manoeuvre_yaw_rate_psd_rad2_s3",
             "ct_cruise_sojourn_s",
             "ct_manoeuvre_sojourn_s",
+            "ct_init_std_speed_m_s",
             "process_var_pos",
             "process_var_heading",
             "meas_var_pos_m2",

@@ -66,32 +66,30 @@ class FlightLog:
         self.packets_logged = 0
 
     # ------------------------------------------------------------------ flight.jsonl
-    def write_header(self, config: Mapping[str, Any], started_unix_s: float) -> None:
-        """Start a session: the header line (config as plain data), written at once."""
-        header = {
-            "kind": "header",
-            "version": FORMAT_VERSION,
-            "config": config,
-            "started_unix_s": started_unix_s,
-            "rmpf_link_version": __version__,
-        }
+    def write_header(self, header: Mapping[str, Any]) -> None:
+        """Start a session: ``{"kind": "header", "version": 1, **header}``, written at once.
+
+        ``header`` holds ``config`` (plain data) and ``started_unix_s``; ``rmpf_link_version`` is
+        filled in if absent.
+        """
+        rec = {"kind": "header", "version": FORMAT_VERSION, **header}
+        rec.setdefault("rmpf_link_version", __version__)
         with self._lock:
-            self._flight.append(_json_line(header), math.nan)
+            self._flight.append(_json_line(rec), math.nan)
             self._flush_locked(sync=self.fsync)
 
-    def log_tick(self, record: Mapping[str, Any]) -> bool:
-        """Append one tick record (its ``"t"`` drives the flush deadline); True if it flushed."""
-        t_s = float(record["t"])
+    def write_tick(self, record: Mapping[str, Any], now_s: float) -> bool:
+        """Append one tick record at monotonic ``now_s`` (drives the flush deadline); True if it flushed."""
         line = _json_line({"kind": "tick", **{k: v for k, v in record.items() if k != "kind"}})
         with self._lock:
-            self._flight.append(line, t_s)
-            return self._maybe_flush_locked(t_s)
+            self._flight.append(line, now_s)
+            return self._maybe_flush_locked(now_s)
 
-    def log_event(self, text: str, t_s: float) -> bool:
-        """Append one event line (a transition, an engage request, a warning); True if it flushed."""
+    def write_event(self, text: str, now_s: float) -> bool:
+        """Append ``{"kind": "event", "t": now_s, "text": text}`` (a transition, a warning); True if it flushed."""
         with self._lock:
-            self._flight.append(_json_line({"kind": "event", "t": t_s, "text": text}), t_s)
-            return self._maybe_flush_locked(t_s)
+            self._flight.append(_json_line({"kind": "event", "t": now_s, "text": text}), now_s)
+            return self._maybe_flush_locked(now_s)
 
     def maybe_flush(self, now_s: float) -> bool:
         """Write out both files if the oldest unwritten flight record is ``flush_interval_s`` old."""
@@ -162,6 +160,8 @@ class _Sink:
         self._oldest_s: float | None = None
 
     def append(self, chunk: bytes, t_s: float) -> None:
+        if self._fd < 0:
+            raise ValueError("flight log is closed")
         self._chunks.append(chunk)
         self._count += 1
         self.pending_bytes += len(chunk)
@@ -190,6 +190,7 @@ class _Sink:
 
     def close(self) -> None:
         os.close(self._fd)
+        self._fd = -1
 
 
 def _cut_torn_tail(path: Path) -> None:

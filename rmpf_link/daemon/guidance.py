@@ -74,6 +74,10 @@ class Guidance:
         self.last_error_m: float | None = None
 
     # ------------------------------------------------------------------ target input
+    def last_target_heading_rad(self) -> float:
+        """The estimated heading (for MAVLink targets that do not report theirs)."""
+        return float(self.estimator.estimate(self._last_tick or 0.0).heading_rad) if self.intake.accepted else 0.0
+
     def on_target_bytes(self, payload: bytes, arrival_mono_s: float, wall_minus_mono_s: float) -> Verdict:
         """A wire-format sample arrived: validate, then fuse at once."""
         return self._fuse(self.intake.accept_bytes(payload, arrival_mono_s, wall_minus_mono_s))

@@ -17,16 +17,8 @@ from typing import Any, Callable, Protocol
 from rmpf_link.daemon.clock import Clock
 from rmpf_link.daemon.engine import DaemonEngine, TickOutput
 from rmpf_link.links.mavlink_transport import MavlinkTransport
-
-
-@dataclass(frozen=True)
-class TargetDatum:
-    """One received target datum: wire bytes, or a sample already decoded by its link."""
-
-    arrival_mono_s: float
-    payload: bytes | None = None
-    sample: Any = None  # rmpf_link.codec.wire.TargetSample
-    authenticated: bool = False
+from rmpf_link.links.target_sources import SenderClockAnchor, sample_from_mavlink
+from rmpf_link.links.target_sub import TargetDatum
 
 
 class TargetSource(Protocol):
@@ -74,6 +66,7 @@ class GuidanceLoop:
         self.period_s = 1.0 / engine.cfg.daemon.rate_hz
         self.stats = LoopStats()
         self.last_output: TickOutput | None = None
+        self._anchor = SenderClockAnchor()
 
     # ------------------------------------------------------------------ one step of work
     def pump(self) -> None:
@@ -87,10 +80,12 @@ class GuidanceLoop:
         if data:
             offset = self.clock.wall() - self.clock.monotonic()
             for d in data:
-                if d.payload is not None:
-                    self.engine.on_target_bytes(d.payload, d.arrival_mono_s, offset)
-                elif d.sample is not None:
-                    self.engine.on_target_sample(d.sample, d.arrival_mono_s, offset, d.authenticated)
+                if d.wire is not None:
+                    self.engine.on_target_bytes(d.wire, d.arrival_s, offset)
+                elif d.mavlink is not None:
+                    t_unix = self._anchor.to_unix(d.mavlink.time_ms, d.arrival_s + offset)
+                    sample = sample_from_mavlink(d.mavlink, t_unix, self.engine.guidance.last_target_heading_rad())
+                    self.engine.on_target_sample(sample, d.arrival_s, offset, authenticated=d.mavlink.signed)
 
     def tick(self) -> TickOutput:
         """One control tick at the current time: compute, send, log."""

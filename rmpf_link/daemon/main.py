@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
         log.close()
         return _fail(f"--mavlink {cfg.autopilot_link.uri}: {exc}")
     try:
-        target = open_target_source(cfg.target_link, clock)
+        target = open_target_source(cfg.target_link, clock, key=target_key)
     except (OSError, ValueError) as exc:
         mav_link.close()
         log.close()

@@ -1,0 +1,40 @@
+"""Target estimators (Sec. IV-B): the paper's CV Kalman filter and a coordinated-turn EKF.
+
+Both share one interface (:class:`~rmpf_link.estimation.types.TargetEstimator`): ``predict(t)``
+every control tick, ``update(meas)`` when a pose sample arrives (fused at its source time,
+late or not), ``estimate(t)`` with the paper's 10 s timeout fallback, ``counters``, ``reset()``.
+Pure: time is an argument, nothing here reads a clock or touches I/O.
+"""
+
+from __future__ import annotations
+
+from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.estimation.ct_ekf import CoordinatedTurnEKF
+from rmpf_link.estimation.paper_kf import PaperKalmanFilter
+from rmpf_link.estimation.types import (
+    COUNTER_NAMES,
+    TargetEstimate,
+    TargetEstimator,
+    TargetMeasurement,
+    UpdateResult,
+)
+
+__all__ = [
+    "COUNTER_NAMES",
+    "CoordinatedTurnEKF",
+    "PaperKalmanFilter",
+    "TargetEstimate",
+    "TargetEstimator",
+    "TargetMeasurement",
+    "UpdateResult",
+    "make_estimator",
+]
+
+
+def make_estimator(cfg: EstimatorConfig) -> TargetEstimator:
+    """The estimator named by ``cfg.type``: ``paper`` (Sec. IV-B) or ``ct_ekf`` (turning targets)."""
+    if cfg.type == "paper":
+        return PaperKalmanFilter(cfg)
+    if cfg.type == "ct_ekf":
+        return CoordinatedTurnEKF(cfg)
+    raise ValueError(f"estimator type: expected 'paper' or 'ct_ekf', found {cfg.type!r}")

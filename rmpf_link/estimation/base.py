@@ -1,0 +1,313 @@
+"""What both target estimators share: Kalman equations, depth filter, sample handling, history, timeout.
+
+Kalman equations (the standard ones, as in filterpy's functional ``predict``/``update``, whose
+results the tests check these against; filterpy itself is not imported here because it pulls
+in scipy, which imports ``threading`` and ``socket``, and the core must not):
+
+    predict:  x = F x,  P = F P F^T + Q
+    update:   K = P H^T (H P H^T + R)^-1,  x = x + K (z - H x),
+              P = (I - K H) P (I - K H)^T + K R K^T      (Joseph form, then symmetrised)
+
+Both planar filters measure the first three states ``[x, y, psi]``, so ``H = [I_3 0]``.
+
+Sample handling (:class:`HistoryEstimator`), the same for both filters:
+
+* every advance of the estimator's time (a ``predict`` tick or a sample newer than it) appends
+  ``(t, state)`` to a history kept for ``history_s``;
+* a duplicate (source time of a recently fused sample, or the last fused ``seq``) and an
+  out-of-order sample (older than the last fused one) are dropped and counted;
+* a sample newer than the last fused one but older than the estimator's time is fused at its
+  source time: the snapshot at or before ``t_meas`` is restored, predicted to ``t_meas``,
+  updated, and then predicted through the same tick times as before, so the result equals
+  the on-time arrival exactly; older than the history: ``TOO_OLD``;
+* a sample ahead of the estimator's time: predict to ``t_meas``, update; the estimator's time
+  is then ``t_meas`` and earlier ``predict`` calls are no-ops (never predicts backwards);
+* timeout: once ``t - t_last > timeout_s`` (``t_last`` = source time of the last fused
+  sample) :meth:`estimate` returns status ``"lost"``: the last received pose *as measured*,
+  zero velocity and yaw rate (the paper's fallback, Sec. IV-B); one outage counts one timeout.
+  The filter is not propagated while lost. The first sample after a gap longer than the timeout
+  re-initialises the filter (``REACQUIRED``): after the outage the prediction is the state
+  extrapolated blind for more than ``timeout_s`` (the velocity of a turning target is
+  wrong by then, and for the CT-EKF a linearisation far from the truth risks divergence),
+  while the controller has been seeing the held pose; restarting from the measurement gives
+  the same well-understood transient as at start-up.
+
+Depth: a measured z (down) drives a separate 2-state constant-velocity filter ``[z, v_z]``
+(piecewise-constant white acceleration of variance ``process_var_pos``, measurement variance
+``meas_var_pos_m2``, initial standard deviations ``init_std_pos_m`` / ``init_std_vel_m_s``),
+started by the first sample that has a z; samples without z only predict it. z = v_z = 0
+until then.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections import deque
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.estimation.types import COUNTER_NAMES, TargetEstimate, TargetMeasurement, UpdateResult
+from rmpf_link.geometry import Array, wrap_angle_rad
+
+FilterState = tuple[Array, Array]
+"""``(x, P)``; never modified in place once built (snapshots share these arrays)."""
+
+_RECENT_TIMES = 32  # fused source times remembered for duplicate detection
+
+
+def kf_predict(x: Array, P: Array, F: Array, Q: Array) -> FilterState:
+    """x = F x, P = F P F^T + Q."""
+    return F @ x, F @ P @ F.T + Q
+
+
+def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
+    """Update with a measurement of the leading ``len(z)`` states (H = [I 0]), Joseph form."""
+    x_new, p_new, _, _ = kf_update_leading_innovation(x, P, z, R)
+    return x_new, p_new
+
+
+def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tuple[Array, Array, Array, Array]:
+    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and its covariance ``S``."""
+    m = z.shape[0]
+    pht = P[:, :m]
+    s = P[:m, :m] + R
+    k = np.linalg.solve(s, pht.T).T
+    y = z - x[:m]
+    x_new = x + k @ y
+    i_kh = np.eye(x.shape[0])
+    i_kh[:, :m] -= k
+    p_new = i_kh @ P @ i_kh.T + k @ R @ k.T
+    return x_new, 0.5 * (p_new + p_new.T), y, s
+
+
+def wrapped_heading_measurement(z_heading_rad: float, heading_hat_rad: float) -> float:
+    """The heading measurement re-expressed next to the estimate so ``z - Hx`` is wrapped to [-pi, pi)."""
+    return heading_hat_rad + wrap_angle_rad(z_heading_rad - heading_hat_rad)
+
+
+class DepthFilter:
+    """2-state constant-velocity filter ``[z, v_z]`` for the optional measured depth (z down)."""
+
+    def __init__(self, cfg: EstimatorConfig) -> None:
+        self._q = cfg.process_var_pos
+        self._r = np.array([[cfg.meas_var_pos_m2]])
+        self._p0 = np.diag([cfg.init_std_pos_m**2, cfg.init_std_vel_m_s**2])
+
+    def initial(self, z_m: float) -> FilterState:
+        return np.array([z_m, 0.0]), self._p0
+
+    def predict(self, s: FilterState, dt: float) -> FilterState:
+        F = np.array([[1.0, dt], [0.0, 1.0]])
+        Q = self._q * np.array([[0.25 * dt**4, 0.5 * dt**3], [0.5 * dt**3, dt**2]])
+        return kf_predict(s[0], s[1], F, Q)
+
+    def update(self, s: FilterState, z_m: float) -> FilterState:
+        return kf_update_leading(s[0], s[1], np.array([z_m]), self._r)
+
+
+class PlanarReadout(NamedTuple):
+    """What the estimate reports from a planar filter state."""
+
+    north_m: float
+    east_m: float
+    heading_rad: float
+    v_north_m_s: float
+    v_east_m_s: float
+    yaw_rate_rad_s: float
+    cov: Array
+
+
+class PlanarModel(ABC):
+    """A planar target filter as pure functions on an immutable state (e.g. ``(x, P)``).
+
+    Implementations must not modify a state they were given: the history shares them.
+    """
+
+    @abstractmethod
+    def initial(self, pos_ne_m: Array, heading_rad: float) -> Any:
+        """State started from a first sample."""
+
+    @abstractmethod
+    def predict(self, s: Any, dt: float) -> Any:
+        """Propagate by ``dt > 0`` seconds."""
+
+    @abstractmethod
+    def update(self, s: Any, pos_ne_m: Array, heading_rad: float) -> Any:
+        """Fuse a position (north, east) and heading sample."""
+
+    @abstractmethod
+    def readout(self, s: Any) -> PlanarReadout:
+        """Position, heading, velocity, yaw rate and covariance of a state."""
+
+    @abstractmethod
+    def initial_cov(self) -> Array:
+        """P0 (reported before the first sample)."""
+
+
+class _Entry(NamedTuple):
+    t_s: float  # estimator time when recorded
+    t_state_s: float  # time the state refers to (differs only while lost: not propagated)
+    planar: Any  # None before the first sample
+    depth: FilterState | None
+
+
+class HistoryEstimator:
+    """The stateful shell around a :class:`PlanarModel`: time, history, gating, timeout, counters."""
+
+    def __init__(self, cfg: EstimatorConfig, model: PlanarModel) -> None:
+        self.cfg = cfg
+        self.model = model
+        self._depth = DepthFilter(cfg)
+        self.counters: dict[str, int] = {}
+        self.reset()
+
+    # ------------------------------------------------------------------ public API
+
+    def reset(self) -> None:
+        """Back to uninitialised; history and counters cleared."""
+        self.counters = {name: 0 for name in COUNTER_NAMES}
+        self._t: float | None = None  # estimator time: latest predict time or fused source time
+        self._t_state = 0.0
+        self._planar: Any = None
+        self._depth_state: FilterState | None = None
+        self._history: deque[_Entry] = deque()
+        self._t_fused: float | None = None  # source time of the last fused sample
+        self._seq_fused: int | None = None
+        self._recent_t: deque[float] = deque(maxlen=_RECENT_TIMES)
+        self._last_meas: TargetMeasurement | None = None
+        self._outage_counted = False
+
+    def predict(self, t_s: float) -> None:
+        """Advance to ``t_s``; a time at or before the estimator's time is a no-op."""
+        if self._t is not None and not t_s > self._t:
+            return
+        self._advance(float(t_s))
+
+    def update(self, meas: TargetMeasurement) -> UpdateResult:
+        """Gate, then fuse at the source time (see the module docstring)."""
+        if not meas.is_finite():
+            return self._count(UpdateResult.INVALID, "invalid")
+        t = float(meas.t_s)
+        if self._t_fused is not None:
+            if t in self._recent_t or (meas.seq is not None and meas.seq == self._seq_fused):
+                return self._count(UpdateResult.DUPLICATE, "duplicates")
+            if t < self._t_fused:
+                return self._count(UpdateResult.OUT_OF_ORDER, "out_of_order")
+        if self._t is not None and t < self._t - self.cfg.history_s:
+            return self._count(UpdateResult.TOO_OLD, "too_old")
+        if self._t_fused is None:
+            self._fuse(meas, initialise=True)
+            return self._count(UpdateResult.FUSED, "fused")
+        if t - self._t_fused > self.cfg.timeout_s:
+            if not self._outage_counted:
+                self.counters["timeouts"] += 1
+            self._outage_counted = False
+            self._fuse(meas, initialise=True)
+            return self._count(UpdateResult.REACQUIRED, "reacquired")
+        late = self._t is not None and t < self._t
+        self._fuse(meas, initialise=False)
+        return self._count(UpdateResult.FUSED_LATE, "fused_late") if late else self._count(UpdateResult.FUSED, "fused")
+
+    def estimate(self, t_s: float) -> TargetEstimate:
+        """The state at the estimator's time (call :meth:`predict` first), or the timeout fallback at ``t_s``."""
+        if self._planar is None or self._last_meas is None or self._t_fused is None:
+            return TargetEstimate(
+                t_s=float(t_s),
+                pos_ned_m=np.zeros(3),
+                heading_rad=0.0,
+                vel_ned_m_s=np.zeros(3),
+                yaw_rate_rad_s=0.0,
+                cov=self.model.initial_cov(),
+                status="uninitialised",
+                age_s=math.inf,
+            )
+        age = t_s - self._t_fused
+        z, vz = (float(self._depth_state[0][0]), float(self._depth_state[0][1])) if self._depth_state else (0.0, 0.0)
+        if age > self.cfg.timeout_s:
+            if not self._outage_counted:
+                self.counters["timeouts"] += 1
+                self._outage_counted = True
+            m = self._last_meas
+            pos = np.array([m.pos_ned_m[0], m.pos_ned_m[1], m.pos_ned_m[2] if m.pos_ned_m.shape[0] == 3 else z])
+            return TargetEstimate(
+                t_s=float(t_s),
+                pos_ned_m=pos,
+                heading_rad=float(m.heading_rad),
+                vel_ned_m_s=np.zeros(3),
+                yaw_rate_rad_s=0.0,
+                cov=self.model.readout(self._planar).cov.copy(),
+                status="lost",
+                age_s=float(age),
+            )
+        self._outage_counted = False
+        o = self.model.readout(self._planar)
+        return TargetEstimate(
+            t_s=self._t_state,
+            pos_ned_m=np.array([o.north_m, o.east_m, z]),
+            heading_rad=o.heading_rad,
+            vel_ned_m_s=np.array([o.v_north_m_s, o.v_east_m_s, vz]),
+            yaw_rate_rad_s=o.yaw_rate_rad_s,
+            cov=o.cov.copy(),
+            status="tracking",
+            age_s=float(age),
+        )
+
+    # ------------------------------------------------------------------ internals
+
+    def _count(self, result: UpdateResult, counter: str) -> UpdateResult:
+        self.counters[counter] += 1
+        return result
+
+    def _propagate(self, planar: Any, depth: FilterState | None, dt: float) -> tuple[Any, FilterState | None]:
+        if dt > 0.0:
+            if planar is not None:
+                planar = self.model.predict(planar, dt)
+            if depth is not None:
+                depth = self._depth.predict(depth, dt)
+        return planar, depth
+
+    def _advance(self, t: float) -> None:
+        """Move the estimator's time to ``t`` (> current) and record it; not propagated while lost."""
+        if self._planar is not None and self._t_fused is not None and t - self._t_fused <= self.cfg.timeout_s:
+            self._planar, self._depth_state = self._propagate(self._planar, self._depth_state, t - self._t_state)
+            self._t_state = t
+        self._t = t
+        self._record()
+
+    def _record(self) -> None:
+        h = self._history
+        assert self._t is not None
+        h.append(_Entry(self._t, self._t_state, self._planar, self._depth_state))
+        horizon = self._t - self.cfg.history_s
+        while len(h) >= 2 and h[1].t_s <= horizon:
+            h.popleft()
+
+    def _fuse(self, meas: TargetMeasurement, initialise: bool) -> None:
+        """Fuse ``meas`` at its source time, re-running the ticks recorded after it."""
+        t = float(meas.t_s)
+        h = self._history
+        replay: list[float] = []
+        while h and h[-1].t_s > t:
+            replay.append(h.pop().t_s)
+        replay.reverse()
+        has_z = meas.pos_ned_m.shape[0] == 3
+        if initialise:
+            planar = self.model.initial(meas.pos_ned_m[:2], float(meas.heading_rad))
+            depth = self._depth.initial(float(meas.pos_ned_m[2])) if has_z else None
+        else:
+            base = h[-1]  # exists: the entry of the last fused sample (or a later one) is at or before t
+            planar, depth = self._propagate(base.planar, base.depth, t - base.t_state_s)
+            assert planar is not None
+            planar = self.model.update(planar, meas.pos_ned_m[:2], float(meas.heading_rad))
+            if has_z:
+                depth = self._depth.initial(float(meas.pos_ned_m[2])) if depth is None else self._depth.update(depth, float(meas.pos_ned_m[2]))
+        self._planar, self._depth_state, self._t_state = planar, depth, t
+        self._t_fused, self._seq_fused, self._last_meas = t, meas.seq, meas
+        self._recent_t.append(t)
+        self._t = t  # the replay below brings it back to the latest tick
+        self._record()
+        for tau in replay:
+            self._advance(tau)

@@ -1,0 +1,296 @@
+"""Improved target estimator (``type: ct_ekf``): IMM of two coordinated-turn EKFs with a drift state.
+
+Each model-conditioned filter is a coordinated-turn EKF on the state
+``x = [x, y, psi, u, r, c_n, c_e]`` (also the order of ``TargetEstimate.cov``): NED position,
+heading, speed through the water along the heading ``u``, yaw rate ``r`` and a slowly varying
+NED drift velocity ``c`` (current, wind, or any steady bias between heading and course):
+
+    p' = u [cos psi, sin psi] + c,   psi' = r,   u' = w_u,   r' = w_r,   c' = w_c
+
+Course != heading is handled: the ground velocity is ``u e(psi) + c``. With a constant current
+the ground speed and the drift angle vary around a loiter while ``c`` stays constant, which a
+constant drift-angle state could not represent. Speed and yaw rate are held between samples,
+so a loitering target (the paper's: 1 m/s on a 60 m circle, r = -1/60 rad/s) is followed
+without the lag of a constant-velocity model. The measurement ``[x, y, psi]`` is linear
+(``H = [I_3 0]``, ``R`` as the paper's); the heading innovation is wrapped to [-pi, pi).
+
+Exact discretisation for constant ``u, r, c`` over ``dt``, with ``a = r dt / 2``,
+``m = psi + a`` and ``s(a) = sin(a) / a`` (by its series near 0, so ``r -> 0`` is the straight
+line without a division by zero):
+
+    p+ = p + u dt s(a) [cos m, sin m] + c dt,   psi+ = psi + r dt,   u, r, c unchanged
+
+and its exact Jacobian. Process noise: continuous white noise of PSD ``q_u``, ``q_r``, ``q_c`` on
+``u'``, ``r'``, ``c'`` integrated over ``dt`` along the linearised motion: along the track the
+``q_u [dt^3/3, dt^2/2; dt^2/2, dt]`` block, across it the ``u``-scaled triple integrator
+``q_r [u^2 dt^5/20, u dt^4/8, u dt^3/6; ., dt^3/3, dt^2/2; ., ., dt]`` through psi, and
+``q_c [dt^3/3, dt^2/2; ., dt]`` per drift axis; being continuous, the filter behaves the same
+at any tick rate (unlike the paper's discrete-noise filter).
+
+One PSD pair cannot be both quiet on a steady loiter and quick after a speed step or a sharp
+turn, so two such EKFs run as an interacting multiple model (IMM): *cruise* (small ``q_u``,
+``q_r``) and *manoeuvre* (large), with Markov switching of mean sojourn times
+``ct_cruise_sojourn_s`` / ``ct_manoeuvre_sojourn_s`` (switch probability
+``1 - exp(-Delta / tau)`` over the ``Delta`` between samples). Both models are predicted every
+tick; at a sample the predicted model states are mixed, each is updated and reweighted by its
+likelihood; the estimate is the probability-weighted combination (moment-matched covariance).
+Both start from the first pose with ``u = r = c = 0``, standard deviations ``init_std_pos_m``,
+``init_std_heading_rad``, ``ct_init_std_speed_m_s``, ``init_std_yaw_rate_rad_s``,
+``ct_init_std_current_m_s``, model probabilities at the chain's stationary distribution.
+
+Accuracy, paper loiter (REFERENCE section 5: 1 Hz poses, noise 0.1 m^2 / 1e-4 rad^2, no delay;
+10 Hz predictions; 900 s scored over t >= 300 s at every 10 Hz prediction instant; 8 seeds;
+default configuration; ``tests/test_estimation_accuracy.py`` checks these with margins):
+
+=============================  ==============  =============
+RMS error                      paper CV KF     this IMM
+=============================  ==============  =============
+velocity (m/s)                 0.119           0.013
+position (m)                   0.350           0.150
+heading (rad)                  0.0078          0.0067
+yaw rate (rad/s)               0.0025          0.0010
+=============================  ==============  =============
+
+Other targets (3 seeds, 900 s, scored from 60 s; velocity RMS paper / IMM in m/s): straight
+line at 1 m/s 0.111 / 0.013; stop-and-go (1 m/s, 0.2 m/s^2 stops) 0.218 / 0.24; 90 degree turns
+at 0.15 rad/s every 100 s 0.160 / 0.035; figure eight of 60 m loops 0.119 / 0.016.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.estimation.base import (
+    FilterState,
+    HistoryEstimator,
+    PlanarModel,
+    PlanarReadout,
+    kf_update_leading_innovation,
+    wrapped_heading_measurement,
+)
+from rmpf_link.geometry import Array, wrap_angle_rad
+
+_LOG_2PI = math.log(2.0 * math.pi)
+_SERIES_BELOW = 1e-2  # |a| below which s(a) and s'(a) use their Taylor series
+
+
+def sinc_and_derivative(a: float) -> tuple[float, float]:
+    """``s(a) = sin(a)/a`` and ``s'(a) = (a cos a - sin a)/a^2``, accurate to rounding near a = 0."""
+    if abs(a) < _SERIES_BELOW:
+        a2 = a * a
+        s = 1.0 - a2 / 6.0 * (1.0 - a2 / 20.0 * (1.0 - a2 / 42.0))
+        ds = -a / 3.0 * (1.0 - a2 / 10.0 * (1.0 - a2 / 28.0 * (1.0 - a2 / 54.0)))
+        return s, ds
+    sa, ca = math.sin(a), math.cos(a)
+    return sa / a, (a * ca - sa) / (a * a)
+
+
+class CoordinatedTurnModel(PlanarModel):
+    """One coordinated-turn EKF with drift (motion model, Jacobian, process noise) as pure functions."""
+
+    def __init__(self, cfg: EstimatorConfig, speed_psd_m2_s3: float, yaw_rate_psd_rad2_s3: float) -> None:
+        self.q_u = speed_psd_m2_s3
+        self.q_r = yaw_rate_psd_rad2_s3
+        self.q_c = cfg.ct_current_psd_m2_s3
+        self.R = np.diag([cfg.meas_var_pos_m2, cfg.meas_var_pos_m2, cfg.meas_var_heading_rad2])
+        self.P0 = np.diag(
+            [
+                cfg.init_std_pos_m**2,
+                cfg.init_std_pos_m**2,
+                cfg.init_std_heading_rad**2,
+                cfg.ct_init_std_speed_m_s**2,
+                cfg.init_std_yaw_rate_rad_s**2,
+                cfg.ct_init_std_current_m_s**2,
+                cfg.ct_init_std_current_m_s**2,
+            ]
+        )
+
+    def transition(self, x: Array, dt: float) -> tuple[Array, Array, Array]:
+        """``(f(x, dt), F = df/dx at x, Q(x, dt))`` for a step of ``dt`` seconds."""
+        px, py, psi, u, r, cn, ce = x.tolist()
+        a = 0.5 * r * dt
+        m = psi + a
+        s, ds = sinc_and_derivative(a)
+        cm, sm = math.cos(m), math.sin(m)
+        k = u * dt * s  # chord length
+        x_new = np.array([px + k * cm + cn * dt, py + k * sm + ce * dt, wrap_angle_rad(psi + r * dt), u, r, cn, ce])
+
+        dk_dr = 0.5 * u * dt * dt * ds
+        hk = 0.5 * dt * k
+        F = np.array(
+            [
+                [1.0, 0.0, -k * sm, dt * s * cm, dk_dr * cm - hk * sm, dt, 0.0],
+                [0.0, 1.0, k * cm, dt * s * sm, dk_dr * sm + hk * cm, 0.0, dt],
+                [0.0, 0.0, 1.0, 0.0, dt, 0.0, 0.0],
+                [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+                [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+                [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+                [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            ]
+        )
+
+        dt2 = dt * dt
+        dt3 = dt2 * dt
+        qu, qr, qc = self.q_u, self.q_r, self.q_c
+        along = qu * dt3 / 3.0  # along-track position variance from w_u
+        lat = qr * u * u * dt3 * dt2 / 20.0  # across-track position variance from w_r
+        cur = qc * dt3 / 3.0
+        pos_psi = qr * u * dt2 * dt2 / 8.0
+        pos_r = qr * u * dt3 / 6.0
+        pos_u = qu * dt2 / 2.0
+        pos_c = qc * dt2 / 2.0
+        psi_psi, psi_r = qr * dt3 / 3.0, qr * dt2 / 2.0
+        qxx = along * cm * cm + lat * sm * sm + cur
+        qxy = (along - lat) * cm * sm
+        qyy = along * sm * sm + lat * cm * cm + cur
+        Q = np.array(
+            [
+                [qxx, qxy, -pos_psi * sm, pos_u * cm, -pos_r * sm, pos_c, 0.0],
+                [qxy, qyy, pos_psi * cm, pos_u * sm, pos_r * cm, 0.0, pos_c],
+                [-pos_psi * sm, pos_psi * cm, psi_psi, 0.0, psi_r, 0.0, 0.0],
+                [pos_u * cm, pos_u * sm, 0.0, qu * dt, 0.0, 0.0, 0.0],
+                [-pos_r * sm, pos_r * cm, psi_r, 0.0, qr * dt, 0.0, 0.0],
+                [pos_c, 0.0, 0.0, 0.0, 0.0, qc * dt, 0.0],
+                [0.0, pos_c, 0.0, 0.0, 0.0, 0.0, qc * dt],
+            ]
+        )
+        return x_new, F, Q
+
+    def initial(self, pos_ne_m: Array, heading_rad: float) -> FilterState:
+        x = np.array([pos_ne_m[0], pos_ne_m[1], wrap_angle_rad(heading_rad), 0.0, 0.0, 0.0, 0.0])
+        return x, self.P0
+
+    def predict(self, s: FilterState, dt: float) -> FilterState:
+        x, F, Q = self.transition(s[0], dt)
+        P = F @ s[1] @ F.T + Q
+        return x, 0.5 * (P + P.T)
+
+    def update(self, s: FilterState, pos_ne_m: Array, heading_rad: float) -> FilterState:
+        return self.update_likelihood(s, pos_ne_m, heading_rad)[0]
+
+    def update_likelihood(self, s: FilterState, pos_ne_m: Array, heading_rad: float) -> tuple[FilterState, float]:
+        """Update, and the log-likelihood of the sample under the predicted state."""
+        x = s[0]
+        z = np.array([pos_ne_m[0], pos_ne_m[1], wrapped_heading_measurement(heading_rad, x[2])])
+        x, P, y, S = kf_update_leading_innovation(x, s[1], z, self.R)
+        x[2] = wrap_angle_rad(x[2])
+        _, logdet = np.linalg.slogdet(S)
+        loglik = -0.5 * (float(y @ np.linalg.solve(S, y)) + logdet + 3.0 * _LOG_2PI)
+        return (x, P), loglik
+
+    def readout(self, s: FilterState) -> PlanarReadout:
+        x = s[0]
+        psi, u = float(x[2]), float(x[3])
+        vn, ve = u * math.cos(psi) + float(x[5]), u * math.sin(psi) + float(x[6])
+        return PlanarReadout(float(x[0]), float(x[1]), psi, vn, ve, float(x[4]), s[1])
+
+    def initial_cov(self) -> Array:
+        return self.P0.copy()
+
+
+class IMMState(NamedTuple):
+    """Cruise and manoeuvre filter states, model probabilities, time since the last sample."""
+
+    filters: tuple[FilterState, FilterState]
+    mu: Array
+    since_update_s: float
+
+
+def mix_two(f0: FilterState, f1: FilterState, w0: float, ref_heading_rad: float) -> FilterState:
+    """Moment match of ``w0 N(f0) + (1 - w0) N(f1)``; headings averaged as offsets from ``ref_heading_rad``."""
+    w1 = 1.0 - w0
+    x0, x1 = f0[0].copy(), f1[0].copy()
+    x0[2] = ref_heading_rad + wrap_angle_rad(x0[2] - ref_heading_rad)
+    x1[2] = ref_heading_rad + wrap_angle_rad(x1[2] - ref_heading_rad)
+    d = x0 - x1
+    x = w0 * x0 + w1 * x1
+    x[2] = wrap_angle_rad(x[2])
+    P = w0 * f0[1] + w1 * f1[1] + (w0 * w1) * np.outer(d, d)
+    return x, P
+
+
+class InteractingCTModel(PlanarModel):
+    """IMM of a cruise and a manoeuvre :class:`CoordinatedTurnModel` (see the module docstring)."""
+
+    def __init__(self, cfg: EstimatorConfig) -> None:
+        self.models = (
+            CoordinatedTurnModel(cfg, cfg.ct_cruise_speed_psd_m2_s3, cfg.ct_cruise_yaw_rate_psd_rad2_s3),
+            CoordinatedTurnModel(cfg, cfg.ct_manoeuvre_speed_psd_m2_s3, cfg.ct_manoeuvre_yaw_rate_psd_rad2_s3),
+        )
+        self._tau = (cfg.ct_cruise_sojourn_s, cfg.ct_manoeuvre_sojourn_s)
+        self.mu0 = np.array(self._tau) / sum(self._tau)  # stationary distribution of the chain
+        self._last: tuple[IMMState | None, PlanarReadout | None] = (None, None)
+
+    def transition_matrix(self, delta_s: float) -> Array:
+        """Markov switching probabilities ``pi[i, j]`` = P(model j now | model i at the last sample)."""
+        p_c = 1.0 - math.exp(-delta_s / self._tau[0])
+        p_m = 1.0 - math.exp(-delta_s / self._tau[1])
+        return np.array([[1.0 - p_c, p_c], [p_m, 1.0 - p_m]])
+
+    def initial(self, pos_ne_m: Array, heading_rad: float) -> IMMState:
+        f = self.models[0].initial(pos_ne_m, heading_rad)
+        return IMMState((f, self.models[1].initial(pos_ne_m, heading_rad)), self.mu0, 0.0)
+
+    def predict(self, s: IMMState, dt: float) -> IMMState:
+        m0, m1 = self.models
+        f0, f1 = s.filters
+        return IMMState((m0.predict(f0, dt), m1.predict(f1, dt)), s.mu, s.since_update_s + dt)
+
+    def update(self, s: IMMState, pos_ne_m: Array, heading_rad: float) -> IMMState:
+        pi = self.transition_matrix(s.since_update_s)
+        mu = s.mu
+        c = mu @ pi  # predicted model probabilities
+        f0, f1 = s.filters
+        mixed = (
+            mix_two(f0, f1, float(pi[0, 0] * mu[0] / c[0]), float(f0[0][2])),
+            mix_two(f0, f1, float(pi[0, 1] * mu[0] / c[1]), float(f1[0][2])),
+        )
+        (g0, l0), (g1, l1) = (m.update_likelihood(f, pos_ne_m, heading_rad) for m, f in zip(self.models, mixed))
+        lmax = max(l0, l1)
+        w = c * np.exp(np.array([l0, l1]) - lmax)
+        return IMMState((g0, g1), w / w.sum(), 0.0)
+
+    def readout(self, s: IMMState) -> PlanarReadout:
+        if self._last[0] is s and self._last[1] is not None:
+            return self._last[1]
+        m0, m1 = self.models
+        o0, o1 = m0.readout(s.filters[0]), m1.readout(s.filters[1])
+        w0 = float(s.mu[0])
+        w1 = 1.0 - w0
+        ref = o0.heading_rad if w0 >= w1 else o1.heading_rad
+        _, P = mix_two(s.filters[0], s.filters[1], w0, ref)
+        heading = wrap_angle_rad(
+            ref + w0 * wrap_angle_rad(o0.heading_rad - ref) + w1 * wrap_angle_rad(o1.heading_rad - ref)
+        )
+        out = PlanarReadout(
+            w0 * o0.north_m + w1 * o1.north_m,
+            w0 * o0.east_m + w1 * o1.east_m,
+            heading,
+            w0 * o0.v_north_m_s + w1 * o1.v_north_m_s,
+            w0 * o0.v_east_m_s + w1 * o1.v_east_m_s,
+            w0 * o0.yaw_rate_rad_s + w1 * o1.yaw_rate_rad_s,
+            0.5 * (P + P.T),
+        )
+        self._last = (s, out)
+        return out
+
+    def initial_cov(self) -> Array:
+        return self.models[0].initial_cov()
+
+
+class CoordinatedTurnEKF(HistoryEstimator):
+    """IMM of coordinated-turn EKFs with drift, with the shared sample handling (``type: ct_ekf``)."""
+
+    def __init__(self, cfg: EstimatorConfig) -> None:
+        super().__init__(cfg, InteractingCTModel(cfg))
+
+    @property
+    def model_probabilities(self) -> tuple[float, float]:
+        """(cruise, manoeuvre) probabilities of the current state (the stationary ones before the first sample)."""
+        s = self._planar
+        mu = self.model.mu0 if s is None else s.mu
+        return float(mu[0]), float(mu[1])

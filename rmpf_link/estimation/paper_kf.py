@@ -1,0 +1,116 @@
+"""The paper's target filter (Sec. IV-B): linear constant-velocity Kalman filter on the target pose.
+
+State ``x = [x, y, psi, v_x, v_y, omega]`` (NED north/east position, heading, their rates);
+this order is also the order of ``TargetEstimate.cov``. Model (Sec. IV-B)
+
+    p' = v, v' = a,   psi' = omega, omega' = alpha
+
+with ``a``, ``alpha`` white; discretised for the actual ``dt`` of every call:
+
+* ``F(dt)`` = matrix exponential of the CV model (exact): identity plus ``dt`` from each rate
+  to its position;
+* ``Q(dt)`` = piecewise-constant white acceleration per axis pair (x, v_x), (y, v_y),
+  (psi, omega), i.e. filterpy's ``Q_discrete_white_noise(2, dt, var)`` =
+  ``var * [[dt^4/4, dt^3/2], [dt^3/2, dt^2]]`` with ``var`` = ``process_var_pos`` (0.1),
+  ``process_var_pos`` (0.1), ``process_var_heading`` (1e-4);
+* ``H = [I_3 0]``, ``R = diag(0.1, 0.1, 1e-4)`` (``meas_var_pos_m2``, ``meas_var_heading_rad2``);
+* ``P0 = diag(2^2, 2^2, 1^2, 0.1^2, 0.1^2, 0.1^2)`` (the ``init_std_*``); the first sample
+  sets x, y, psi, velocities zero.
+
+Predicted every control tick, updated when a sample arrives. Note that the discrete-noise
+``Q`` is not additive in ``dt``: ten 0.1 s predictions inject ~1/10 of the velocity noise of
+one 1 s prediction, so this filter's bandwidth depends on the tick rate (as in the authors'
+implementation). The heading innovation is wrapped to [-pi, pi) and the heading state is kept
+wrapped. Matrices for the last ``dt`` are cached (the control tick is nearly constant).
+
+Measured on the paper loiter (REFERENCE section 5; 1 Hz poses, 10 Hz predictions; 4 seeds,
+t in [300, 900] s): see :mod:`rmpf_link.estimation.ct_ekf` for the numbers next to the
+improved filter's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.estimation.base import (
+    FilterState,
+    HistoryEstimator,
+    PlanarModel,
+    PlanarReadout,
+    kf_predict,
+    kf_update_leading,
+    wrapped_heading_measurement,
+)
+from rmpf_link.geometry import Array, wrap_angle_rad
+
+_N = 6
+_RATE_OF = ((0, 3), (1, 4), (2, 5))  # (position-like index, its rate index)
+
+
+class PaperCVModel(PlanarModel):
+    """F, Q, H, R, P0 of Sec. IV-B as pure functions; ``(x, P)`` in, ``(x, P)`` out."""
+
+    def __init__(self, cfg: EstimatorConfig) -> None:
+        var = (cfg.process_var_pos, cfg.process_var_pos, cfg.process_var_heading)
+        self._q4 = np.zeros((_N, _N))  # coefficient of dt^4/4
+        self._q3 = np.zeros((_N, _N))  # coefficient of dt^3/2
+        self._q2 = np.zeros((_N, _N))  # coefficient of dt^2
+        self._shift = np.zeros((_N, _N))  # F = I + dt * shift
+        for (i, j), v in zip(_RATE_OF, var):
+            self._q4[i, i] = v
+            self._q3[i, j] = self._q3[j, i] = v
+            self._q2[j, j] = v
+            self._shift[i, j] = 1.0
+        self.R = np.diag([cfg.meas_var_pos_m2, cfg.meas_var_pos_m2, cfg.meas_var_heading_rad2])
+        self.P0 = np.diag(
+            [
+                cfg.init_std_pos_m**2,
+                cfg.init_std_pos_m**2,
+                cfg.init_std_heading_rad**2,
+                cfg.init_std_vel_m_s**2,
+                cfg.init_std_vel_m_s**2,
+                cfg.init_std_yaw_rate_rad_s**2,
+            ]
+        )
+        self._cache_dt = -1.0
+        self._cache_fq: tuple[Array, Array] = (np.eye(_N), np.zeros((_N, _N)))
+
+    def transition(self, dt: float) -> tuple[Array, Array]:
+        """``(F(dt), Q(dt))``; cached for the last ``dt``."""
+        if dt != self._cache_dt:
+            F = np.eye(_N) + dt * self._shift
+            Q = (0.25 * dt**4) * self._q4 + (0.5 * dt**3) * self._q3 + (dt**2) * self._q2
+            self._cache_dt, self._cache_fq = dt, (F, Q)
+        return self._cache_fq
+
+    def initial(self, pos_ne_m: Array, heading_rad: float) -> FilterState:
+        x = np.array([pos_ne_m[0], pos_ne_m[1], wrap_angle_rad(heading_rad), 0.0, 0.0, 0.0])
+        return x, self.P0
+
+    def predict(self, s: FilterState, dt: float) -> FilterState:
+        F, Q = self.transition(dt)
+        x, P = kf_predict(s[0], s[1], F, Q)
+        x[2] = wrap_angle_rad(x[2])
+        return x, P
+
+    def update(self, s: FilterState, pos_ne_m: Array, heading_rad: float) -> FilterState:
+        x = s[0]
+        z = np.array([pos_ne_m[0], pos_ne_m[1], wrapped_heading_measurement(heading_rad, x[2])])
+        x, P = kf_update_leading(x, s[1], z, self.R)
+        x[2] = wrap_angle_rad(x[2])
+        return x, P
+
+    def readout(self, s: FilterState) -> PlanarReadout:
+        x = s[0]
+        return PlanarReadout(float(x[0]), float(x[1]), float(x[2]), float(x[3]), float(x[4]), float(x[5]), s[1])
+
+    def initial_cov(self) -> Array:
+        return self.P0.copy()
+
+
+class PaperKalmanFilter(HistoryEstimator):
+    """The paper's linear CV Kalman filter with the shared sample handling (``type: paper``)."""
+
+    def __init__(self, cfg: EstimatorConfig) -> None:
+        super().__init__(cfg, PaperCVModel(cfg))

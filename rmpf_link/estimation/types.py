@@ -1,0 +1,129 @@
+"""Types shared by the target estimators: measurement in, estimate out, update outcome, protocol.
+
+Frames and units: local NED (x north, y east, z down), metres, seconds, heading from
+north positive clockwise seen from above, radians. Times are the estimator's time base
+(the caller converts the source clock before building a :class:`TargetMeasurement`).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+import numpy as np
+
+from rmpf_link.controller import TargetState
+from rmpf_link.geometry import Array, rot2
+
+EstimateStatus = Literal["uninitialised", "tracking", "lost"]
+
+COUNTER_NAMES = ("fused", "fused_late", "duplicates", "out_of_order", "too_old", "timeouts", "reacquired", "invalid")
+"""Keys of ``TargetEstimator.counters``. Every accepted sample counts in exactly one of
+``fused`` (on time, including the first one), ``fused_late`` or ``reacquired``; every dropped
+one in exactly one of ``duplicates``, ``out_of_order``, ``too_old`` or ``invalid``.
+``timeouts`` counts outages (once each)."""
+
+
+@dataclass(frozen=True, eq=False)
+class TargetMeasurement:
+    """One target pose sample: ``pos_ned_m`` (2,) or (3,) (z down optional), heading, source time."""
+
+    t_s: float
+    pos_ned_m: Array
+    heading_rad: float
+    seq: int | None = None
+
+    def __post_init__(self) -> None:
+        pos = np.asarray(self.pos_ned_m, dtype=float)
+        if pos.shape not in ((2,), (3,)):
+            raise ValueError(f"pos_ned_m: expected shape (2,) or (3,), found {pos.shape}")
+        object.__setattr__(self, "pos_ned_m", pos)
+
+    def is_finite(self) -> bool:
+        """All numbers finite (a non-finite sample is dropped and counted as ``invalid``)."""
+        return math.isfinite(self.t_s) and math.isfinite(self.heading_rad) and bool(np.all(np.isfinite(self.pos_ned_m)))
+
+
+def rot_z(heading_rad: float) -> Array:
+    """Body -> NED rotation of a level body with the given heading (rotation about NED +z)."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True, eq=False)
+class TargetEstimate:
+    """The target as estimated at ``t_s``.
+
+    ``pos_ned_m`` and ``vel_ned_m_s`` are (3,) (z = 0 and v_z = 0 if z was never measured);
+    ``cov`` is the planar filter's covariance in the estimator's own state order (see its
+    module); ``age_s`` is the time since the source time of the last fused sample (``inf``
+    before the first). ``status == "lost"`` is the paper's fallback: the last received pose,
+    zero velocities.
+    """
+
+    t_s: float
+    pos_ned_m: Array
+    heading_rad: float
+    vel_ned_m_s: Array
+    yaw_rate_rad_s: float
+    cov: Array
+    status: EstimateStatus
+    age_s: float
+
+    def target_state(self, n: int) -> TargetState:
+        """What the law consumes: planar (n = 2) or level 3D (n = 3) target frame."""
+        if n == 2:
+            return TargetState(
+                pos_ned_m=self.pos_ned_m[:2].copy(),
+                rot=rot2(self.heading_rad),
+                vel_ned_m_s=self.vel_ned_m_s[:2].copy(),
+                omega_rad_s=float(self.yaw_rate_rad_s),
+            )
+        if n == 3:
+            return TargetState(
+                pos_ned_m=self.pos_ned_m.copy(),
+                rot=rot_z(self.heading_rad),
+                vel_ned_m_s=self.vel_ned_m_s.copy(),
+                omega_rad_s=np.array([0.0, 0.0, float(self.yaw_rate_rad_s)]),
+            )
+        raise ValueError(f"n: expected 2 or 3, found {n}")
+
+
+class UpdateResult(enum.Enum):
+    """What :meth:`TargetEstimator.update` did with a sample."""
+
+    FUSED = "fused"  # at or after the filter time (or the first sample)
+    FUSED_LATE = "fused_late"  # older than the filter time: fused at its source time by a history re-run
+    REACQUIRED = "reacquired"  # first sample after an outage longer than the timeout: filter re-initialised
+    DUPLICATE = "duplicate"  # same source time as a recently fused sample, or the last fused seq
+    OUT_OF_ORDER = "out_of_order"  # older than the last fused sample
+    TOO_OLD = "too_old"  # older than the kept history (``history_s``)
+    INVALID = "invalid"  # non-finite time, position or heading
+
+    @property
+    def accepted(self) -> bool:
+        return self in (UpdateResult.FUSED, UpdateResult.FUSED_LATE, UpdateResult.REACQUIRED)
+
+
+class TargetEstimator(Protocol):
+    """Common interface of the target estimators (paper KF and CT-EKF)."""
+
+    counters: dict[str, int]
+
+    def predict(self, t_s: float) -> None:
+        """Advance to ``t_s`` (every control tick); earlier or equal times are a no-op."""
+        ...
+
+    def update(self, meas: TargetMeasurement) -> UpdateResult:
+        """Fuse a sample at its source time (on arrival; may be older or newer than the filter)."""
+        ...
+
+    def estimate(self, t_s: float) -> TargetEstimate:
+        """The estimate, with the timeout fallback applied at ``t_s``."""
+        ...
+
+    def reset(self) -> None:
+        """Back to uninitialised, history and counters cleared."""
+        ...

@@ -1,0 +1,118 @@
+"""Target URIs: the one string both the target simulator and the daemon are given (pure parsing).
+
+- ``udp://HOST:PORT``: core wire format in UDP datagrams; the daemon binds HOST:PORT, the source sends there.
+- ``zenoh://LOCATOR`` (e.g. ``zenoh://tcp/127.0.0.1:7460``): Zenoh peer mode; the source listens
+  on LOCATOR, the daemon connects to it.
+- ``zenoh+client://LOCATOR``: Zenoh client mode; both connect to a router listening on LOCATOR.
+- ``mavlink+udp://HOST:PORT``: MAVLink 2 FOLLOW_TARGET / GLOBAL_POSITION_INT in UDP datagrams; the
+  daemon binds HOST:PORT, the source sends there.
+- ``loopback://NAME``: in-process only (lockstep runs and tests), no sockets.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import re
+from dataclasses import dataclass
+from typing import Literal
+
+UriKind = Literal["udp", "zenoh", "zenoh+client", "mavlink+udp", "loopback"]
+
+ALLOWED_FORMS = (
+    "udp://HOST:PORT, zenoh://LOCATOR (e.g. zenoh://tcp/127.0.0.1:7460), zenoh+client://LOCATOR "
+    "(a router's locator), mavlink+udp://HOST:PORT or loopback://NAME (in-process)"
+)
+ZENOH_PROTOCOLS_WITH_PORT = ("tcp", "udp", "tls", "quic", "ws")
+ZENOH_PROTOCOLS_WITH_PATH = ("unixsock-stream",)
+_HOSTNAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
+_NAME = re.compile(r"^[A-Za-z0-9_.\-/]+$")
+
+
+class TargetUriError(ValueError):
+    """A target URI that is not one of :data:`ALLOWED_FORMS`; the message says why and lists them."""
+
+    def __init__(self, uri: object, reason: str) -> None:
+        self.uri = uri
+        self.reason = reason
+        super().__init__(f"target URI {uri!r}: {reason}; expected one of: {ALLOWED_FORMS}")
+
+
+@dataclass(frozen=True)
+class TargetUri:
+    """A parsed target URI. ``host``/``port`` for the UDP kinds, ``locator`` for Zenoh, ``name`` for loopback."""
+
+    kind: UriKind
+    raw: str
+    host: str = ""  # without IPv6 brackets
+    port: int = 0
+    locator: str = ""  # Zenoh endpoint, e.g. "tcp/127.0.0.1:7460"
+    name: str = ""
+
+    @property
+    def is_mavlink(self) -> bool:
+        return self.kind == "mavlink+udp"
+
+    @property
+    def is_zenoh(self) -> bool:
+        return self.kind in ("zenoh", "zenoh+client")
+
+    def __str__(self) -> str:
+        return self.raw
+
+
+def _host_port(uri: str, rest: str) -> tuple[str, int]:
+    """Split ``HOST:PORT`` (``[v6]:PORT`` for IPv6) and check both."""
+    if rest.startswith("["):
+        close = rest.find("]")
+        if close < 0 or not rest[close + 1 :].startswith(":"):
+            raise TargetUriError(uri, "an IPv6 host must be written [ADDRESS]:PORT")
+        host, port_text = rest[1:close], rest[close + 2 :]
+        try:
+            ipaddress.IPv6Address(host)
+        except ValueError:
+            raise TargetUriError(uri, f"{host!r} is not an IPv6 address") from None
+    else:
+        host, sep, port_text = rest.rpartition(":")
+        if not sep or not host:
+            raise TargetUriError(uri, "missing HOST:PORT")
+        if ":" in host:
+            raise TargetUriError(uri, "an IPv6 host must be written [ADDRESS]:PORT")
+        if not _HOSTNAME.match(host):
+            raise TargetUriError(uri, f"{host!r} is not a host name or IPv4 address")
+    if not port_text.isdigit() or not 1 <= int(port_text) <= 65535:
+        raise TargetUriError(uri, f"port {port_text!r} is not a number in 1..65535")
+    return host, int(port_text)
+
+
+def _locator(uri: str, rest: str) -> str:
+    proto, sep, address = rest.partition("/")
+    if not sep or not address:
+        raise TargetUriError(uri, "a Zenoh locator is PROTOCOL/ADDRESS, e.g. tcp/127.0.0.1:7460")
+    address_part = address.split("?", 1)[0].split("#", 1)[0]
+    if proto in ZENOH_PROTOCOLS_WITH_PORT:
+        _host_port(uri, address_part)
+    elif proto not in ZENOH_PROTOCOLS_WITH_PATH:
+        known = ", ".join(ZENOH_PROTOCOLS_WITH_PORT + ZENOH_PROTOCOLS_WITH_PATH)
+        raise TargetUriError(uri, f"unknown Zenoh protocol {proto!r} (known: {known})")
+    return rest
+
+
+def parse_target_uri(uri: str) -> TargetUri:
+    """Parse ``uri`` or raise :class:`TargetUriError` naming the problem and the allowed forms."""
+    if not isinstance(uri, str):
+        raise TargetUriError(uri, "expected a string")
+    scheme, sep, rest = uri.partition("://")
+    if not sep:
+        raise TargetUriError(uri, "missing SCHEME://")
+    if not rest:
+        raise TargetUriError(uri, "nothing after SCHEME://")
+    if scheme in ("udp", "mavlink+udp"):
+        host, port = _host_port(uri, rest)
+        return TargetUri(scheme, uri, host=host, port=port)  # type: ignore[arg-type]
+    if scheme in ("zenoh", "zenoh+client"):
+        return TargetUri(scheme, uri, locator=_locator(uri, rest))  # type: ignore[arg-type]
+    if scheme == "loopback":
+        if not _NAME.match(rest):
+            raise TargetUriError(uri, "a loopback name uses letters, digits and _ . - /")
+        return TargetUri("loopback", uri, name=rest)
+    raise TargetUriError(uri, f"unknown scheme {scheme!r}")

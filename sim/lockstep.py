@@ -1,0 +1,155 @@
+"""The whole system in one process under a simulated clock: SITL vehicle + target + daemon logic.
+
+No sockets and no sleeps: the daemon's :class:`~rmpf_link.daemon.engine.DaemonEngine` talks to
+the :class:`~sim.vehicle.Vehicle` through an in-memory MAVLink 2 loopback (messages are packed
+and parsed for real, signing included), and receives the target simulator's wire bytes at
+their channel delivery times. Faults are switches on the world: ``target_link_up``,
+``autopilot_link_up``; a pilot is :meth:`World.pilot_set_mode`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from rmpf_link.config import Config
+from rmpf_link.daemon.clock import SimClock
+from rmpf_link.daemon.engine import DaemonEngine, TickOutput
+from rmpf_link.links.mavlink_transport import loopback_pair
+from sim.target import TargetSimulator, encoder_from_config
+from sim.vehicle import Vehicle
+
+GCS_SYSTEM = 255
+
+
+@dataclass
+class WorldLog:
+    """What a lockstep run keeps (opt-in: ``record=True``)."""
+
+    ticks: list[dict[str, Any]] = field(default_factory=list)
+    events: list[tuple[float, str]] = field(default_factory=list)
+    truth: list[tuple[float, tuple[float, float, float], float]] = field(default_factory=list)
+    target_truth: list[tuple[float, tuple[float, float, float], float]] = field(default_factory=list)
+    statustexts: list[tuple[float, str]] = field(default_factory=list)
+
+
+class World:
+    """Vehicle, target and daemon engine stepped together at the vehicle's integration rate."""
+
+    def __init__(
+        self,
+        cfg: Config,
+        auto_engage: bool = True,
+        target_key: bytes | None = None,
+        record: bool = False,
+        engine_factory: Callable[[Config], DaemonEngine] | None = None,
+    ) -> None:
+        self.cfg = cfg
+        self.clock = SimClock()
+        self.vehicle = Vehicle(cfg.vehicle_sim, t0_s=0.0)
+        self.target = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, False, target_key))
+        self.engine = (
+            engine_factory(cfg) if engine_factory else DaemonEngine(cfg, hmac_key=target_key, auto_engage=auto_engage)
+        )
+        ids = (cfg.autopilot_link.source_system, cfg.autopilot_link.source_component)
+        self.companion, self.autopilot_end = loopback_pair(ids, (cfg.vehicle_sim.system_id, cfg.vehicle_sim.component_id))
+        self.period_s = 1.0 / cfg.daemon.rate_hz
+        self.dt_s = 1.0 / cfg.vehicle_sim.integration_hz
+        self._k = 0
+        self._next_tick_s = 0.0
+        self.target_link_up = True
+        self.autopilot_link_up = True
+        self.record = record
+        self.log = WorldLog()
+        self.last_output: TickOutput | None = None
+        self.setpoints_received = 0
+
+    @property
+    def t_s(self) -> float:
+        return self.clock.now_s
+
+    def _to_daemon(self, msgs: list[mav.MAVLink_message]) -> None:
+        if not self.autopilot_link_up:
+            return
+        for m in msgs:
+            self.autopilot_end.send(m)
+        now = self.clock.now_s
+        for msg, _raw in self.companion.recv():
+            self.engine.on_mavlink(msg, now)
+            if msg.get_type() == "STATUSTEXT" and self.record:
+                self.log.statustexts.append((now, msg.text))
+
+    def _to_vehicle(self, msgs: list[mav.MAVLink_message]) -> None:
+        if not self.autopilot_link_up:
+            return
+        for m in msgs:
+            self.companion.send(m)
+        replies: list[mav.MAVLink_message] = []
+        for msg, _raw in self.autopilot_end.recv():
+            if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+                self.setpoints_received += 1
+            replies.extend(self.vehicle.handle(msg, self.clock.now_s))
+        self._to_daemon(replies)
+
+    def pilot_set_mode(self, custom_mode: int) -> None:
+        """A ground station (sysid 255) switches the vehicle's mode (take-over / hand-over)."""
+        msg = mav.MAVLink_command_long_message(
+            self.cfg.vehicle_sim.system_id, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, custom_mode, 0, 0, 0, 0, 0
+        )
+        msg._header = mav.MAVLink_header(msg.id, srcSystem=GCS_SYSTEM, srcComponent=190)
+        self._to_daemon(self.vehicle.handle(msg, self.clock.now_s))
+
+    def step(self) -> None:
+        """Advance one integration step; tick the daemon when its deadline is reached."""
+        self._k += 1
+        t = self._k * self.dt_s
+        self.clock.now_s = t
+        self._to_daemon(self.vehicle.advance(t))
+        records, due = self.target.advance(t, self.clock.wall())
+        if self.record:
+            for r in records:
+                tr = r.truth
+                self.log.target_truth.append((tr.t_s, tr.pos_ned_m, tr.heading_rad))
+        if self.target_link_up:
+            offset = self.clock.wall_offset_s
+            for d in due:
+                self.engine.on_target_bytes(d.payload, t, offset)
+        if t + 1e-9 >= self._next_tick_s:
+            out = self.engine.tick(t)
+            self.last_output = out
+            self._to_vehicle(out.messages)
+            self._next_tick_s += self.period_s
+            if self.record:
+                self.log.ticks.append(out.record)
+                self.log.events.extend((t, line) for line in out.log_lines)
+                tr = self.vehicle.truth()
+                self.log.truth.append((t, tr.pos_ned_m, tr.heading_rad))
+
+    def run_until(self, t_end_s: float, until: Callable[["World"], bool] | None = None) -> bool:
+        """Step to ``t_end_s``; with ``until``, stop early when it returns True (and return True)."""
+        while self.clock.now_s < t_end_s - 1e-9:
+            self.step()
+            if until is not None and until(self):
+                return True
+        return False
+
+    @property
+    def state(self) -> str:
+        return self.engine.guidance.state.value
+
+    def true_mpf_error_m(self) -> float:
+        """||p_bar_v - p_d|| against the target's *true* pose and the controller's gamma."""
+        import numpy as np
+
+        from rmpf_link.geometry import rot2
+
+        tr = self.vehicle.truth()
+        tgt = self.target.trajectory.at(self.clock.now_s)
+        g = self.engine.guidance
+        eps = g.params.epsilon_m
+        p_d = np.array(tgt.pos_ned_m[:2]) + rot2(tgt.heading_rad) @ g.path.position(g.controller.state.gamma)
+        nose = np.array(tr.pos_ned_m[:2]) + rot2(tr.heading_rad) @ eps[:2]
+        return float(np.linalg.norm(nose - p_d)) if math.isfinite(p_d[0]) else math.nan

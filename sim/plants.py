@@ -1,0 +1,346 @@
+"""Vehicle plants for the SITL: kinematics (1) of Reis et al. with the autopilot's inner loop.
+
+Three plants, all pure functions of explicit state, command and disturbance:
+
+* **unicycle** (the paper's planar vehicle), state ``(north_m, east_m, heading_rad,
+  speed_m_s, yaw_rate_rad_s)``::
+
+      n' = v cos(psi) + d_n,   e' = v sin(psi) + d_e,   psi' = r + d_w       (1), n = 2
+      v' = (sat(v_c) - v) / tau_v,   r' = (sat(r_c) - r) / tau_r           (first-order inner loop)
+
+* **boat**: as the unicycle, but a rudder only turns the hull when it moves through the
+  water: the yaw-rate loop tracks ``a(v) sat(r_c)`` with the authority
+  ``a(v) = min(1, |v| / v_full)``, so the boat cannot yaw at zero speed.
+
+* **ned3d** (ROV/copter-like), state ``(north_m, east_m, down_m, heading_rad, vel_n_m_s,
+  vel_e_m_s, vel_d_m_s, yaw_rate_rad_s)`` where ``vel_*`` is the velocity through the fluid::
+
+      p' = v + d,   psi' = r + d_w,   v' = (sat(v_c) - v) / tau_v,   r' = (sat(r_c) - r) / tau_r
+
+``sat`` clips the forward speed to [speed_min, speed_max] (planar), the horizontal speed
+to speed_max and the vertical one to vertical_speed_max (ned3d), the yaw rate to
++-yaw_rate_max. The disturbance (current d, rotational d_w) is held constant over one
+step; :class:`DisturbanceProcess` generates it (constant + Gauss-Markov current + 1-cos
+gusts, seeded). Integration: classical fixed-step RK4.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+from typing import NamedTuple
+
+TWO_PI = 2.0 * math.pi
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % TWO_PI - math.pi
+
+
+def clip(x: float, lo: float, hi: float) -> float:
+    """x limited to [lo, hi]."""
+    return lo if x < lo else hi if x > hi else x
+
+
+# ----------------------------------------------------------------------------- planar
+
+
+@dataclass(frozen=True, slots=True)
+class PlanarParams:
+    """Inner-loop lags and limits of the planar plants; ``full_authority_speed_m_s`` 0 = unicycle."""
+
+    tau_speed_s: float = 1.0
+    tau_yaw_rate_s: float = 0.5
+    speed_min_m_s: float = 0.0
+    speed_max_m_s: float = 2.5
+    yaw_rate_max_rad_s: float = 0.6
+    full_authority_speed_m_s: float = 0.0  # boat: speed through water at which the rudder has full effect
+
+
+class PlanarState(NamedTuple):
+    north_m: float
+    east_m: float
+    heading_rad: float
+    speed_m_s: float  # forward speed through the water (body x)
+    yaw_rate_rad_s: float  # inner-loop yaw rate (without d_w)
+
+
+class PlanarCommand(NamedTuple):
+    speed_m_s: float
+    yaw_rate_rad_s: float
+
+
+class Disturbance(NamedTuple):
+    """Kinematic disturbance held over a step: current d_v (NED, m/s) and rotational d_w (rad/s)."""
+
+    current_n_m_s: float = 0.0
+    current_e_m_s: float = 0.0
+    current_d_m_s: float = 0.0
+    d_omega_rad_s: float = 0.0
+
+
+def saturate_planar(p: PlanarParams, speed_cmd_m_s: float, yaw_rate_cmd_rad_s: float) -> tuple[float, float]:
+    """Commands clipped to the plant's limits."""
+    r = p.yaw_rate_max_rad_s
+    return clip(speed_cmd_m_s, p.speed_min_m_s, p.speed_max_m_s), clip(yaw_rate_cmd_rad_s, -r, r)
+
+
+def planar_rk4(
+    north_m: float,
+    east_m: float,
+    heading_rad: float,
+    speed_m_s: float,
+    yaw_rate_rad_s: float,
+    speed_cmd_m_s: float,
+    yaw_rate_cmd_rad_s: float,
+    current_n_m_s: float,
+    current_e_m_s: float,
+    d_omega_rad_s: float,
+    dt_s: float,
+    inv_tau_speed: float,
+    inv_tau_yaw_rate: float,
+    inv_full_authority_speed: float,
+) -> tuple[float, float, float, float, float]:
+    """Scalar RK4 step of the planar plant (the hot path); commands already saturated.
+
+    Derivative (1) with the lags: n' = v cos psi + d_n, e' = v sin psi + d_e, psi' = r + d_w,
+    v' = (v_c - v)/tau_v, r' = (a(v) r_c - r)/tau_r with a(v) = min(1, |v| inv_full_authority_speed)
+    (``inv_full_authority_speed`` = 0 means a = 1: the unicycle). Returns the new
+    (north, east, heading unwrapped, speed, yaw rate).
+    """
+    h2 = 0.5 * dt_s
+    cos, sin = math.cos, math.sin
+    # stage 1
+    a = abs(speed_m_s) * inv_full_authority_speed if inv_full_authority_speed else 1.0
+    k1n = speed_m_s * cos(heading_rad)
+    k1e = speed_m_s * sin(heading_rad)
+    k1p = yaw_rate_rad_s
+    k1v = (speed_cmd_m_s - speed_m_s) * inv_tau_speed
+    k1r = ((a if a < 1.0 else 1.0) * yaw_rate_cmd_rad_s - yaw_rate_rad_s) * inv_tau_yaw_rate
+    # stage 2
+    psi = heading_rad + h2 * (k1p + d_omega_rad_s)
+    v = speed_m_s + h2 * k1v
+    r = yaw_rate_rad_s + h2 * k1r
+    a = abs(v) * inv_full_authority_speed if inv_full_authority_speed else 1.0
+    k2n = v * cos(psi)
+    k2e = v * sin(psi)
+    k2p = r
+    k2v = (speed_cmd_m_s - v) * inv_tau_speed
+    k2r = ((a if a < 1.0 else 1.0) * yaw_rate_cmd_rad_s - r) * inv_tau_yaw_rate
+    # stage 3
+    psi = heading_rad + h2 * (k2p + d_omega_rad_s)
+    v = speed_m_s + h2 * k2v
+    r = yaw_rate_rad_s + h2 * k2r
+    a = abs(v) * inv_full_authority_speed if inv_full_authority_speed else 1.0
+    k3n = v * cos(psi)
+    k3e = v * sin(psi)
+    k3p = r
+    k3v = (speed_cmd_m_s - v) * inv_tau_speed
+    k3r = ((a if a < 1.0 else 1.0) * yaw_rate_cmd_rad_s - r) * inv_tau_yaw_rate
+    # stage 4
+    psi = heading_rad + dt_s * (k3p + d_omega_rad_s)
+    v = speed_m_s + dt_s * k3v
+    r = yaw_rate_rad_s + dt_s * k3r
+    a = abs(v) * inv_full_authority_speed if inv_full_authority_speed else 1.0
+    k4n = v * cos(psi)
+    k4e = v * sin(psi)
+    k4p = r
+    k4v = (speed_cmd_m_s - v) * inv_tau_speed
+    k4r = ((a if a < 1.0 else 1.0) * yaw_rate_cmd_rad_s - r) * inv_tau_yaw_rate
+    s = dt_s / 6.0
+    return (
+        north_m + s * (k1n + 2.0 * (k2n + k3n) + k4n) + dt_s * current_n_m_s,
+        east_m + s * (k1e + 2.0 * (k2e + k3e) + k4e) + dt_s * current_e_m_s,
+        heading_rad + s * (k1p + 2.0 * (k2p + k3p) + k4p) + dt_s * d_omega_rad_s,
+        speed_m_s + s * (k1v + 2.0 * (k2v + k3v) + k4v),
+        yaw_rate_rad_s + s * (k1r + 2.0 * (k2r + k3r) + k4r),
+    )
+
+
+def step_planar(p: PlanarParams, x: PlanarState, u: PlanarCommand, d: Disturbance, dt_s: float) -> PlanarState:
+    """One RK4 step of the unicycle/boat; the command is saturated first, heading wrapped to [-pi, pi)."""
+    vc, rc = saturate_planar(p, u[0], u[1])
+    v_full = p.full_authority_speed_m_s
+    n, e, psi, v, r = planar_rk4(
+        x[0], x[1], x[2], x[3], x[4], vc, rc, d[0], d[1], d[3], dt_s,
+        1.0 / p.tau_speed_s, 1.0 / p.tau_yaw_rate_s, 1.0 / v_full if v_full > 0.0 else 0.0,
+    )  # fmt: skip
+    return PlanarState(n, e, _wrap(psi), v, r)
+
+
+def planar_ground_velocity(x: PlanarState, d: Disturbance) -> tuple[float, float, float]:
+    """True velocity over ground (north, east) in m/s and true yaw rate r + d_w (rad/s)."""
+    return (
+        x.speed_m_s * math.cos(x.heading_rad) + d.current_n_m_s,
+        x.speed_m_s * math.sin(x.heading_rad) + d.current_e_m_s,
+        x.yaw_rate_rad_s + d.d_omega_rad_s,
+    )
+
+
+# ----------------------------------------------------------------------------- 3D
+
+
+@dataclass(frozen=True, slots=True)
+class Ned3dParams:
+    """Inner-loop lags and limits of the NED-velocity plant."""
+
+    tau_speed_s: float = 1.0
+    tau_yaw_rate_s: float = 0.5
+    speed_max_m_s: float = 2.5  # horizontal
+    vertical_speed_max_m_s: float = 1.0
+    yaw_rate_max_rad_s: float = 0.6
+
+
+class Ned3dState(NamedTuple):
+    north_m: float
+    east_m: float
+    down_m: float
+    heading_rad: float
+    vel_n_m_s: float  # velocity through the fluid, NED
+    vel_e_m_s: float
+    vel_d_m_s: float
+    yaw_rate_rad_s: float
+
+
+class Ned3dCommand(NamedTuple):
+    vel_n_m_s: float
+    vel_e_m_s: float
+    vel_d_m_s: float
+    yaw_rate_rad_s: float
+
+
+def saturate_ned3d(p: Ned3dParams, u: Ned3dCommand) -> Ned3dCommand:
+    """Horizontal speed scaled down to ``speed_max``, vertical and yaw rate clipped."""
+    vn, ve = u.vel_n_m_s, u.vel_e_m_s
+    h = math.hypot(vn, ve)
+    if h > p.speed_max_m_s:
+        k = p.speed_max_m_s / h
+        vn, ve = vn * k, ve * k
+    w, r = p.vertical_speed_max_m_s, p.yaw_rate_max_rad_s
+    return Ned3dCommand(vn, ve, clip(u.vel_d_m_s, -w, w), clip(u.yaw_rate_rad_s, -r, r))
+
+
+def step_ned3d(p: Ned3dParams, x: Ned3dState, u: Ned3dCommand, d: Disturbance, dt_s: float) -> Ned3dState:
+    """One RK4 step of the NED-velocity plant (linear, so RK4 is exact up to O(dt^5))."""
+    c = saturate_ned3d(p, u)
+    cmd = (c.vel_n_m_s, c.vel_e_m_s, c.vel_d_m_s, c.yaw_rate_rad_s)
+    lag = (x.vel_n_m_s, x.vel_e_m_s, x.vel_d_m_s, x.yaw_rate_rad_s)
+    taus = (p.tau_speed_s, p.tau_speed_s, p.tau_speed_s, p.tau_yaw_rate_s)
+    # each lag y' = (c - y)/tau advanced by RK4, and its RK4 integral for the position/heading
+    new_lag = []
+    integral = []
+    for y, cy, tau in zip(lag, cmd, taus):
+        k1 = (cy - y) / tau
+        k2 = (cy - (y + 0.5 * dt_s * k1)) / tau
+        k3 = (cy - (y + 0.5 * dt_s * k2)) / tau
+        k4 = (cy - (y + dt_s * k3)) / tau
+        new_lag.append(y + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+        # positions: p' = y(t) + d with y at the RK4 stages y, y+h/2 k1, y+h/2 k2, y+h k3
+        integral.append(dt_s / 6.0 * (y + 2.0 * (y + 0.5 * dt_s * k1) + 2.0 * (y + 0.5 * dt_s * k2) + y + dt_s * k3))
+    return Ned3dState(
+        x.north_m + integral[0] + dt_s * d.current_n_m_s,
+        x.east_m + integral[1] + dt_s * d.current_e_m_s,
+        x.down_m + integral[2] + dt_s * d.current_d_m_s,
+        _wrap(x.heading_rad + integral[3] + dt_s * d.d_omega_rad_s),
+        new_lag[0],
+        new_lag[1],
+        new_lag[2],
+        new_lag[3],
+    )
+
+
+def ned3d_ground_velocity(x: Ned3dState, d: Disturbance) -> tuple[float, float, float, float]:
+    """True velocity over ground (north, east, down) in m/s and true yaw rate (rad/s)."""
+    return (
+        x.vel_n_m_s + d.current_n_m_s,
+        x.vel_e_m_s + d.current_e_m_s,
+        x.vel_d_m_s + d.current_d_m_s,
+        x.yaw_rate_rad_s + d.d_omega_rad_s,
+    )
+
+
+# ----------------------------------------------------------------------------- disturbances
+
+
+@dataclass(frozen=True, slots=True)
+class DisturbanceParams:
+    """Current = constant + first-order Gauss-Markov (per horizontal axis) + 1-cos gusts; d_w constant."""
+
+    current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    varying_sigma_m_s: float = 0.0  # stationary std of the slowly varying part, per horizontal axis
+    varying_tau_s: float = 300.0  # its correlation time
+    gust_amplitude_m_s: float = 0.0  # peak speed of one gust (random horizontal direction)
+    gust_duration_s: float = 5.0
+    gust_mean_interval_s: float = 60.0  # mean time between gusts (exponential)
+    d_omega_rad_s: float = 0.0
+    seed: int = 0
+
+
+def gust_speed_m_s(t_since_start_s: float, duration_s: float, amplitude_m_s: float) -> float:
+    """1-cos gust profile: A/2 (1 - cos(2 pi t / T)) on [0, T], zero outside."""
+    if t_since_start_s < 0.0 or t_since_start_s > duration_s:
+        return 0.0
+    return 0.5 * amplitude_m_s * (1.0 - math.cos(TWO_PI * t_since_start_s / duration_s))
+
+
+def gauss_markov_step(x: float, phi: float, sigma: float, xi: float) -> float:
+    """Exact discretisation of x' = -x/tau + w: x_k+1 = phi x_k + sigma sqrt(1 - phi^2) xi, phi = exp(-dt/tau)."""
+    return phi * x + sigma * math.sqrt(1.0 - phi * phi) * xi
+
+
+class DisturbanceProcess:
+    """The disturbance signal over time, reproducible by ``seed``; ``sample(t, dt)`` advances it.
+
+    The varying current starts at zero; gust arrival times are exponential with the
+    configured mean interval. ``enabled = False`` (e.g. a disarmed ArduPilot SITL) yields
+    zero disturbance while the random processes keep running, so a run is reproducible
+    whatever the arming times.
+    """
+
+    def __init__(self, params: DisturbanceParams) -> None:
+        self.params = params
+        self._rng = random.Random(params.seed)
+        self._gm_n = 0.0
+        self._gm_e = 0.0
+        self._phi_dt = -1.0
+        self._phi = 1.0
+        self._gust_start_s = self._next_gust(0.0) if params.gust_amplitude_m_s > 0.0 else math.inf
+        self._gust_dir_rad = self._rng.uniform(-math.pi, math.pi)
+        cn, ce, cd = params.current_ned_m_s
+        self._const = Disturbance(cn, ce, cd, params.d_omega_rad_s)
+        self._static = params.varying_sigma_m_s <= 0.0 and params.gust_amplitude_m_s <= 0.0
+        self.current = self._const
+
+    def _next_gust(self, after_s: float) -> float:
+        return after_s + self._rng.expovariate(1.0 / self.params.gust_mean_interval_s)
+
+    def sample(self, t_s: float, dt_s: float, enabled: bool = True) -> Disturbance:
+        """Advance to time ``t_s`` (by one step of ``dt_s``) and return the disturbance to hold."""
+        p = self.params
+        if self._static:
+            self.current = self._const if enabled else _ZERO
+            return self.current
+        n, e = self._const.current_n_m_s, self._const.current_e_m_s
+        if p.varying_sigma_m_s > 0.0:
+            if dt_s != self._phi_dt:
+                self._phi_dt, self._phi = dt_s, math.exp(-dt_s / p.varying_tau_s)
+            g = self._rng.gauss
+            self._gm_n = gauss_markov_step(self._gm_n, self._phi, p.varying_sigma_m_s, g(0.0, 1.0))
+            self._gm_e = gauss_markov_step(self._gm_e, self._phi, p.varying_sigma_m_s, g(0.0, 1.0))
+            n += self._gm_n
+            e += self._gm_e
+        if t_s >= self._gust_start_s:
+            since = t_s - self._gust_start_s
+            if since > p.gust_duration_s:
+                self._gust_start_s = self._next_gust(t_s)
+                self._gust_dir_rad = self._rng.uniform(-math.pi, math.pi)
+            else:
+                g_speed = gust_speed_m_s(since, p.gust_duration_s, p.gust_amplitude_m_s)
+                n += g_speed * math.cos(self._gust_dir_rad)
+                e += g_speed * math.sin(self._gust_dir_rad)
+        self.current = Disturbance(n, e, self._const.current_d_m_s, self._const.d_omega_rad_s) if enabled else _ZERO
+        return self.current
+
+
+_ZERO = Disturbance()

@@ -1,0 +1,208 @@
+"""The SITL vehicle: a plant (``sim.plants``) driven by an emulated autopilot (``sim.autopilot``).
+
+Steppable in lockstep under a simulated clock, with no sockets: :meth:`Vehicle.handle` takes a
+received MAVLink message object and returns the replies; :meth:`Vehicle.advance` integrates
+the plant at ``integration_hz`` up to a time and returns the telemetry the streams emitted on
+the way. Every returned message carries ``_timestamp`` = its emission time (the attribute
+pymavlink gives received messages) and the vehicle's system/component ids in its header.
+
+Per integration step t -> t + dt: the autopilot updates (events, timeouts, the plant command),
+the disturbance is sampled (the current acts only while armed unless
+``current_when_disarmed``, as ArduPilot's SIM_TIDE), the plant takes one RK4 step, then the
+streams due at t + dt are built from the *reported* navigation solution (truth plus the
+optional navigation noise).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from typing import NamedTuple
+
+from rmpf_link.config.schema import VehicleSimConfig
+from sim.autopilot import Autopilot, Msg, NavState, make_autopilot
+from sim.plants import (
+    DisturbanceParams,
+    DisturbanceProcess,
+    Ned3dCommand,
+    Ned3dParams,
+    Ned3dState,
+    clip,
+    planar_rk4,
+    step_ned3d,
+)
+
+TWO_PI = 2.0 * math.pi
+
+
+class TruthSample(NamedTuple):
+    """Ground truth at ``t_s`` (SI, NED): pose, velocity over ground, current, autopilot state."""
+
+    t_s: float
+    pos_ned_m: tuple[float, float, float]
+    heading_rad: float
+    vel_ned_m_s: tuple[float, float, float]  # over ground, current included
+    speed_m_s: float  # forward speed through the water (planar) / horizontal speed through the fluid (ned3d)
+    yaw_rate_rad_s: float  # true heading rate, d_w included
+    current_ned_m_s: tuple[float, float, float]
+    d_omega_rad_s: float
+    mode: str
+    custom_mode: int
+    armed: bool
+
+
+def disturbance_params(cfg: VehicleSimConfig) -> DisturbanceParams:
+    """The disturbance model of a vehicle config."""
+    c = tuple(cfg.current_ned_m_s) + (0.0,) * (3 - len(cfg.current_ned_m_s))
+    return DisturbanceParams(
+        current_ned_m_s=(float(c[0]), float(c[1]), float(c[2])),
+        varying_sigma_m_s=cfg.current_varying_sigma_m_s,
+        varying_tau_s=cfg.current_varying_tau_s,
+        gust_amplitude_m_s=cfg.gust_amplitude_m_s,
+        gust_duration_s=cfg.gust_duration_s,
+        gust_mean_interval_s=cfg.gust_mean_interval_s,
+        d_omega_rad_s=cfg.d_omega_rad_s,
+        seed=cfg.seed,
+    )
+
+
+class Vehicle:
+    """Plant + autopilot under a simulated clock starting at ``t0_s`` (see module doc).
+
+    ``signing_required`` (default: a signing key file is configured) makes the autopilot
+    reject and count messages that are not validly signed; verifying signatures is the
+    framing layer's job (pymavlink's parser with the key), which marks messages ``_signed``.
+    """
+
+    def __init__(self, cfg: VehicleSimConfig, t0_s: float = 0.0, signing_required: bool | None = None) -> None:
+        self.cfg = cfg
+        self.dt_s = 1.0 / cfg.integration_hz
+        self.t_s = t0_s
+        self._k = 0  # steps taken: t = t0 + k dt without accumulating rounding
+        self._t0_s = t0_s
+        required = cfg.signing_key_file is not None if signing_required is None else signing_required
+        self.autopilot: Autopilot = make_autopilot(cfg, t0_s, required)
+        self.planar = cfg.plant != "ned3d"
+        self.disturbance = DisturbanceProcess(disturbance_params(cfg))
+        self._noise = random.Random(cfg.seed + 1)
+        self._noisy = (cfg.nav_noise_pos_std_m, cfg.nav_noise_heading_std_rad, cfg.nav_noise_vel_std_m_s) != (0.0, 0.0, 0.0)
+        p = list(cfg.initial_pos_ned_m) + [0.0] * (3 - len(cfg.initial_pos_ned_m))
+        # plant state (floats, updated in place)
+        self._n, self._e, self._d = float(p[0]), float(p[1]), float(p[2])
+        self._psi = float(cfg.initial_heading_rad)
+        self._v = self._r = 0.0  # planar: forward speed and yaw rate
+        self._vel = (0.0, 0.0, 0.0)  # ned3d: velocity through the fluid
+        self._inv_tau_v = 1.0 / cfg.tau_speed_s
+        self._inv_tau_r = 1.0 / cfg.tau_yaw_rate_s
+        self._inv_v_full = 1.0 / cfg.boat_full_authority_speed_m_s if cfg.plant == "boat" else 0.0
+        self._ned3d = Ned3dParams(
+            cfg.tau_speed_s, cfg.tau_yaw_rate_s, cfg.speed_max_m_s, cfg.vertical_speed_max_m_s, cfg.yaw_rate_max_rad_s
+        )
+        self.nav = NavState()  # truth, what the autopilot's EKF knows
+        self.reported = NavState()  # what the telemetry says
+        self._sync_nav()
+
+    # ------------------------------------------------------------------ lockstep API
+
+    def handle(self, msg: Msg, t_s: float | None = None) -> list[Msg]:
+        """Deliver one received message at ``t_s`` (default: the vehicle's time); returns the replies."""
+        t = self.t_s if t_s is None else t_s
+        out = self.autopilot.handle(msg, t, self.nav)
+        for m in out:
+            m._timestamp = t
+        return out
+
+    def advance(self, t_s: float) -> list[Msg]:
+        """Integrate up to ``t_s`` (whole steps of ``dt_s``); returns the messages emitted meanwhile."""
+        out: list[Msg] = []
+        ap = self.autopilot
+        act = ap.actuation
+        cfg = self.cfg
+        dt = self.dt_s
+        dist = self.disturbance
+        n_steps = int(math.floor((t_s - self.t_s) / dt + 1e-9))
+        vmin, vmax, rmax = cfg.speed_min_m_s, cfg.speed_max_m_s, cfg.yaw_rate_max_rad_s
+        for _ in range(n_steps):
+            t = self.t_s
+            events = ap.update(t, self.nav)
+            if events:
+                for m in events:
+                    m._timestamp = t
+                out.extend(events)
+            d = dist.sample(t, dt, ap.armed or cfg.current_when_disarmed)
+            if self.planar:
+                self._n, self._e, psi, self._v, self._r = planar_rk4(
+                    self._n, self._e, self._psi, self._v, self._r,
+                    clip(act.speed_m_s, vmin, vmax), clip(act.yaw_rate_rad_s, -rmax, rmax),
+                    d[0], d[1], d[3], dt, self._inv_tau_v, self._inv_tau_r, self._inv_v_full,
+                )  # fmt: skip
+                self._psi = (psi + math.pi) % TWO_PI - math.pi
+            else:
+                x = step_ned3d(
+                    self._ned3d,
+                    Ned3dState(self._n, self._e, self._d, self._psi, self._vel[0], self._vel[1], self._vel[2], self._r),
+                    Ned3dCommand(act.vel_n_m_s, act.vel_e_m_s, act.vel_d_m_s, act.yaw_rate_rad_s),
+                    d,
+                    dt,
+                )
+                self._n, self._e, self._d, self._psi = x.north_m, x.east_m, x.down_m, x.heading_rad
+                self._vel, self._r = (x.vel_n_m_s, x.vel_e_m_s, x.vel_d_m_s), x.yaw_rate_rad_s
+            self._k += 1
+            self.t_s = t = self._t0_s + self._k * dt
+            self._sync_nav()
+            if t >= ap.next_telemetry_s:
+                self._sync_reported()
+                msgs = ap.telemetry(t, self.reported)
+                for m in msgs:
+                    m._timestamp = t
+                out.extend(msgs)
+        return out
+
+    def truth(self) -> TruthSample:
+        """Ground truth now."""
+        nav, d, ap = self.nav, self.disturbance.current, self.autopilot
+        return TruthSample(
+            self.t_s,
+            (self._n, self._e, self._d),
+            self._psi,
+            (nav.vel_n_m_s, nav.vel_e_m_s, nav.vel_d_m_s),
+            nav.speed_m_s,
+            nav.yaw_rate_rad_s,
+            (d[0], d[1], d[2]),
+            d[3],
+            ap.mode_name,
+            ap.custom_mode,
+            ap.armed,
+        )
+
+    # ------------------------------------------------------------------ internals
+
+    def _sync_nav(self) -> None:
+        nav, d = self.nav, self.disturbance.current
+        nav.north_m, nav.east_m, nav.down_m, nav.heading_rad = self._n, self._e, self._d, self._psi
+        if self.planar:
+            v = self._v
+            nav.vel_n_m_s = v * math.cos(self._psi) + d[0]
+            nav.vel_e_m_s = v * math.sin(self._psi) + d[1]
+            nav.vel_d_m_s = 0.0  # a surface vehicle: the current's vertical part does not move it
+            nav.speed_m_s = v
+        else:
+            vn, ve, vd = self._vel
+            nav.vel_n_m_s, nav.vel_e_m_s, nav.vel_d_m_s = vn + d[0], ve + d[1], vd + d[2]
+            nav.speed_m_s = math.hypot(vn, ve)
+        nav.yaw_rate_rad_s = self._r + d[3]
+
+    def _sync_reported(self) -> None:
+        src, dst = self.nav, self.reported
+        dst.north_m, dst.east_m, dst.down_m = src.north_m, src.east_m, src.down_m
+        dst.heading_rad, dst.yaw_rate_rad_s, dst.speed_m_s = src.heading_rad, src.yaw_rate_rad_s, src.speed_m_s
+        dst.vel_n_m_s, dst.vel_e_m_s, dst.vel_d_m_s = src.vel_n_m_s, src.vel_e_m_s, src.vel_d_m_s
+        if self._noisy:
+            g = self._noise.gauss
+            sp, sh, sv = self.cfg.nav_noise_pos_std_m, self.cfg.nav_noise_heading_std_rad, self.cfg.nav_noise_vel_std_m_s
+            dst.north_m += g(0.0, sp) if sp else 0.0
+            dst.east_m += g(0.0, sp) if sp else 0.0
+            dst.down_m += g(0.0, sp) if sp and not self.planar else 0.0
+            dst.heading_rad = (dst.heading_rad + (g(0.0, sh) if sh else 0.0) + math.pi) % TWO_PI - math.pi
+            dst.vel_n_m_s += g(0.0, sv) if sv else 0.0
+            dst.vel_e_m_s += g(0.0, sv) if sv else 0.0

@@ -1,0 +1,159 @@
+"""The daemon's logic in closed loop with the SITL vehicle and target, in-process, simulated clock."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rmpf_link.config import config_from_dict
+from rmpf_link.daemon.engine import DaemonEngine
+from sim.lockstep import World
+
+NEAR_PATH = {"vehicle_sim": {"initial_pos_ned_m": [90.0, 0.0], "initial_heading_rad": -1.57}}
+HOLD, GUIDED = 4, 15
+
+
+def cfg(**sections):
+    data = {k: dict(v) for k, v in NEAR_PATH.items()}
+    for k, v in sections.items():
+        data.setdefault(k, {}).update(v)
+    return config_from_dict(data)
+
+
+def engaged(w: World) -> bool:
+    return w.state == "ENGAGED"
+
+
+def sent_setpoints(w: World, t_until: float) -> int:
+    before = w.setpoints_received
+    w.run_until(t_until)
+    return w.setpoints_received - before
+
+
+@pytest.fixture(scope="module")
+def converged() -> World:
+    w = World(cfg(), record=True)
+    w.run_until(240.0)
+    return w
+
+
+def test_auto_engage_converges_onto_the_moving_circle(converged):
+    w = converged
+    g = w.engine.guidance
+    assert w.state == "ENGAGED"
+    assert w.engine.engage_requests_sent >= 1
+    assert g.mpf_error_summary()["rms_last_60s"] < 1.0
+    errs = []
+    for _ in range(100):  # 10 s of true error against the true target
+        for _ in range(10):
+            w.step()
+        errs.append(w.true_mpf_error_m())
+    assert float(np.sqrt(np.mean(np.square(errs)))) < 1.5
+    # every setpoint is velocity + yaw-rate in BODY_NED for ArduPilot, within limits
+    assert w.setpoints_received > 2000
+    assert ("STANDBY -> ENGAGED: armed, guided and target tracked" in [line for _, line in w.log.events])
+
+
+def test_no_auto_engage_means_no_arm_or_mode_commands():
+    w = World(cfg(), auto_engage=False)
+    w.run_until(20.0)
+    assert w.state == "STANDBY"
+    assert w.engine.engage_requests_sent == 0
+    assert not w.vehicle.autopilot.armed
+    assert w.setpoints_received == 0
+
+
+def test_take_over_stops_within_one_tick_and_is_never_undone_hand_over_resumes():
+    w = World(cfg())
+    assert w.run_until(30.0, engaged)
+    w.run_until(w.t_s + 5.0)
+    w.pilot_set_mode(HOLD)  # pilot takes over (the ACK goes to the pilot's GCS, not to us)
+    hb = w.engine.client.counters["heartbeats_rx"]
+    # the daemon learns the mode from the next HEARTBEAT (1 Hz) and stops on that very tick
+    assert w.run_until(w.t_s + 1.05, lambda w: w.engine.client.counters["heartbeats_rx"] > hb)
+    t_hb = w.t_s
+    assert w.run_until(t_hb + 0.1 + 1e-6, lambda w: w.state == "STANDBY")
+    requests = w.engine.engage_requests_sent
+    assert sent_setpoints(w, w.t_s + 20.0) == 0
+    assert w.engine.engage_requests_sent == requests  # auto-engage never fights the pilot
+    assert w.vehicle.autopilot.custom_mode == HOLD
+    w.pilot_set_mode(GUIDED)  # hand-over
+    assert w.run_until(w.t_s + 1.0, engaged)
+    assert sent_setpoints(w, w.t_s + 5.0) > 40
+
+
+def test_target_loss_fallback_then_holding_then_recovery():
+    w = World(cfg(safety={"hold_timeout_s": 20.0}), record=True)
+    assert w.run_until(30.0, engaged)
+    w.run_until(60.0)
+    w.target_link_up = False
+    t_cut = w.t_s
+    assert w.run_until(t_cut + 12.0, lambda w: w.state == "TARGET_LOST")
+    lost_at = w.t_s
+    assert 9.0 < lost_at - t_cut <= 11.5  # the estimator's 10 s timeout (last sample up to 1 s before the cut)
+    est = w.engine.guidance.estimator.estimate(w.t_s)
+    assert est.status == "lost" and np.allclose(est.vel_ned_m_s, 0.0) and est.yaw_rate_rad_s == 0.0
+    assert sent_setpoints(w, w.t_s + 5.0) > 40  # still streaming on the fallback
+    assert w.run_until(lost_at + 21.0, lambda w: w.state == "HOLDING")
+    assert sent_setpoints(w, w.t_s + 5.0) == 0  # stopped: the autopilot's guided timeout holds station
+    texts = [t for _, t in w.log.statustexts]
+    assert "target not received last 3secs, stopping" in texts
+    w.target_link_up = True
+    assert w.run_until(w.t_s + 3.0, engaged)
+    reasons = [line for _, line in w.log.events]
+    assert any("ENGAGED -> TARGET_LOST" in r for r in reasons)
+    assert any("TARGET_LOST -> HOLDING" in r for r in reasons)
+    assert any(r.startswith("HOLDING -> ENGAGED") for r in reasons)
+
+
+def test_autopilot_loss_and_return():
+    w = World(cfg())
+    assert w.run_until(30.0, engaged)
+    w.autopilot_link_up = False
+    t_cut = w.t_s
+    assert w.run_until(t_cut + 4.0, lambda w: w.state == "DISCONNECTED")
+    assert w.t_s - t_cut == pytest.approx(3.0, abs=1.1)  # heartbeat timeout 3 s (heartbeats at 1 Hz)
+    w.autopilot_link_up = True
+    assert w.run_until(w.t_s + 3.0, engaged)  # still armed and guided: resumes
+
+
+def test_envelope_range_from_target_holds():
+    w = World(cfg(safety={"max_range_from_target_m": 35.0}, vehicle_sim={"initial_pos_ned_m": [100.0, -30.0]}))
+    assert w.run_until(20.0, lambda w: w.state == "HOLDING")
+    assert "range from target" in w.engine.guidance.transitions[-1].reason
+    assert w.setpoints_received == 0
+
+
+def test_standoff_steers_away():
+    # a stand-off larger than the path radius: the law is overridden near the target
+    w = World(cfg(safety={"min_standoff_m": 30.0}))
+    w.run_until(60.0)
+    assert w.engine.guidance.standoff_overrides > 0
+    tgt = w.target.trajectory.at(w.t_s).pos_ned_m
+    assert math.dist(w.vehicle.truth().pos_ned_m[:2], tgt[:2]) > 20.0
+
+
+def test_restarted_daemon_resumes_only_an_armed_guided_vehicle():
+    w = World(cfg())
+    assert w.run_until(30.0, engaged)
+    # the daemon restarts (new engine, same vehicle): vehicle still armed + guided -> streams again
+    w.engine = DaemonEngine(w.cfg, auto_engage=True)
+    assert w.run_until(w.t_s + 3.0, engaged)
+    assert w.engine.engage_requests_sent == 0
+    # the pilot takes over; another restart with --auto-engage finds it armed in HOLD: hands off
+    w.pilot_set_mode(HOLD)
+    w.engine = DaemonEngine(w.cfg, auto_engage=True)
+    w.run_until(w.t_s + 10.0)
+    assert w.state == "STANDBY" and w.engine.engage_requests_sent == 0
+
+
+def test_setpoints_within_limits_every_tick(converged):
+    lim = converged.cfg.controller.limits
+    for rec in converged.log.ticks:
+        mpf = rec.get("mpf")
+        if mpf and mpf["u_sent"] is not None:
+            v, r = mpf["u_sent"]
+            assert lim.speed_min_m_s <= v <= lim.speed_max_m_s
+            assert abs(r) <= lim.yaw_rate_max_rad_s
