@@ -209,7 +209,8 @@ def mpf_step(
 
     w_v = laws.fosm_term(e_v, params.rho_effective, params.boundary_layer_m)
     if use_do and obs is not None:
-        d_hat = laws.disturbance_compensation(pose.rot, params.epsilon_m, obs.d_v_hat_ned_m_s, obs.d_w_hat_rad_s)
+        d_w = obs.d_w_hat_rad_s if n == 2 else np.zeros(3)  # 3D: d_w not observed
+        d_hat = laws.disturbance_compensation(pose.rot, params.epsilon_m, obs.d_v_hat_ned_m_s, d_w)
     else:
         d_hat = np.zeros(n)
     ff = laws.feedforward(pose.rot, target.rot, target.vel_ned_m_s, target.omega_rad_s, p_t, tangent, gamma_dot)

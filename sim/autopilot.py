@@ -42,6 +42,7 @@ Msg = mav.MAVLink_message
 
 TWO_PI = 2.0 * math.pi
 FORCE_ARM_MAGIC = 21196.0
+TIME_EPS_S = 1e-9  # streams due within this are sent now (times on a dt grid are inexact)
 
 # controller gains of the emulated autopilots' own position/heading loops
 HEADING_GAIN_1_S = 1.0  # turn rate per rad of heading (course) error
@@ -216,13 +217,20 @@ class StationKeeper:
     def reset(self, north_m: float, east_m: float) -> None:
         self.north_m, self.east_m, self.engaged = north_m, east_m, False
 
+    def reset_at_stopping_point(self, nav: NavState, tau_speed_s: float) -> None:
+        """Hold at the stopping point p + v tau (v over ground), as Rover's loiter does."""
+        self.reset(nav.north_m + tau_speed_s * nav.vel_n_m_s, nav.east_m + tau_speed_s * nav.vel_e_m_s)
+
     def command(self, nav: NavState, speed_cap_m_s: float, yaw_rate_max_rad_s: float) -> tuple[float, float]:
-        speed, rate, dist = drive_to_point(nav, self.north_m, self.east_m, speed_cap_m_s, yaw_rate_max_rad_s)
+        dist = math.hypot(self.north_m - nav.north_m, self.east_m - nav.east_m)
         if dist > self.radius_m:
             self.engaged = True
         elif dist < 0.5 * self.radius_m:
             self.engaged = False
-        return (speed, rate) if self.engaged else (0.0, 0.0)
+        if not self.engaged:
+            return 0.0, 0.0
+        speed, rate, _ = drive_to_point(nav, self.north_m, self.east_m, speed_cap_m_s, yaw_rate_max_rad_s)
+        return speed, rate
 
 
 # ----------------------------------------------------------------------------- the autopilot
@@ -366,19 +374,21 @@ class Autopilot:
 
     @property
     def next_telemetry_s(self) -> float:
-        return self._next_min_s
+        """When the next stream is due (within ``TIME_EPS_S``)."""
+        return self._next_min_s - TIME_EPS_S
 
     def telemetry(self, t_s: float, nav: NavState) -> list[Msg]:
         """The streamed messages due at ``t_s`` (each stream on its own schedule, no catch-up bursts)."""
         out: list[Msg] = []
         nxt = self._next_s
+        t_due = t_s + TIME_EPS_S
         for msg_id, due in nxt.items():
-            if due <= t_s:
+            if due <= t_due:
                 m = self._builders[msg_id](t_s, nav)
                 if m is not None:
                     out.append(m)
                 due += self._interval_s[msg_id]
-                nxt[msg_id] = due if due > t_s else t_s + self._interval_s[msg_id]
+                nxt[msg_id] = due if due > t_due else t_s + self._interval_s[msg_id]
         self._next_min_s = min(nxt.values(), default=math.inf)
         return out
 
@@ -674,7 +684,7 @@ class RoverAutopilot(Autopilot):
         """What a boat does without a target: station-keep where it is (or stop, by config)."""
         if self.cfg.timeout_action == "hold_position":
             self.guided_submode = SUB_LOITER
-            self.keeper.reset(nav.north_m, nav.east_m)
+            self.keeper.reset_at_stopping_point(nav, self.cfg.tau_speed_s)
         else:
             self.guided_submode = SUB_STOP
 
@@ -682,7 +692,7 @@ class RoverAutopilot(Autopilot):
         if mode == ROVER_GUIDED:
             self._stop_or_loiter(nav)
         elif mode == ROVER_LOITER:
-            self.keeper.reset(nav.north_m, nav.east_m)
+            self.keeper.reset_at_stopping_point(nav, self.cfg.tau_speed_s)
 
     def _setpoint(self, msg: Msg, t_s: float, nav: NavState) -> list[Msg]:
         frame = msg.coordinate_frame
@@ -826,7 +836,7 @@ class Px4Autopilot(Autopilot):
 
     def _enter_mode(self, mode: int, t_s: float, nav: NavState) -> None:
         if mode in (PX4_HOLD, PX4_POSCTL):
-            self.keeper.reset(nav.north_m, nav.east_m)
+            self.keeper.reset_at_stopping_point(nav, self.cfg.tau_speed_s)
 
     def _setpoint(self, msg: Msg, t_s: float, nav: NavState) -> list[Msg]:
         frame = msg.coordinate_frame
@@ -860,7 +870,7 @@ class Px4Autopilot(Autopilot):
         mode = self.custom_mode
         if mode == PX4_OFFBOARD and t_s - self._stream_last_s > cfg.px4_offboard_loss_timeout_s:
             self.counters["failsafes"] += 1
-            out.append(self._text(mav.MAV_SEVERITY_CRITICAL, "Failsafe activated: no offboard signal, switching to Hold"))
+            out.append(self._text(mav.MAV_SEVERITY_CRITICAL, "Failsafe: no offboard signal, switching to Hold"))
             self._change_mode(PX4_HOLD, t_s, nav)
             mode = PX4_HOLD
         if not self.armed:
@@ -911,7 +921,8 @@ class NedVelocityAutopilot(Autopilot):
 
     def _hold_here(self, nav: NavState) -> None:
         self.guided_submode = SUB_HOLD
-        self._hold = (nav.north_m, nav.east_m, nav.down_m)
+        tau = self.cfg.tau_speed_s  # at the stopping point p + v tau (v over ground)
+        self._hold = (nav.north_m + tau * nav.vel_n_m_s, nav.east_m + tau * nav.vel_e_m_s, nav.down_m + tau * nav.vel_d_m_s)
         self._sp_yaw_rate, self._sp_yaw = 0.0, None
 
     def _enter_mode(self, mode: int, t_s: float, nav: NavState) -> None:

@@ -157,3 +157,25 @@ def test_setpoints_within_limits_every_tick(converged):
             v, r = mpf["u_sent"]
             assert lim.speed_min_m_s <= v <= lim.speed_max_m_s
             assert abs(r) <= lim.yaw_rate_max_rad_s
+
+
+def test_3d_helix_around_a_moving_target_end_to_end():
+    """n = 3: the daemon flies a helix about the moving target with the SITL's NED-velocity plant."""
+    c = config_from_dict(
+        {
+            "controller": {"epsilon_m": [1.0, 0.0, 0.0], "k_p": [0.2, 0.2, 0.2]},
+            "path": {"type": "helix", "radius_m": 20.0, "climb_per_turn_m": -5.0, "depth_m": 5.0},
+            "autopilot_link": {"dialect": "ned_velocity"},
+            "vehicle_sim": {"plant": "ned3d", "dialect": "ned_velocity", "initial_pos_ned_m": [90.0, 0.0, 5.0],
+                            "initial_heading_rad": -1.57},
+            "target_sim": {"dimensions": 3},
+        }
+    )
+    w = World(c, record=True)
+    w.run_until(200.0)
+    assert w.state == "ENGAGED"
+    assert w.engine.guidance.mpf_error_summary()["rms_last_60s"] < 1.0
+    ticks = [r for r in w.log.ticks if r.get("mpf")]
+    assert len(ticks[-1]["mpf"]["u_sent"]) == 4  # [v_f, w_x, w_y, w_z]
+    depth_start, depth_end = ticks[0]["vehicle"]["pos_ned_m"][2], ticks[-1]["vehicle"]["pos_ned_m"][2]
+    assert depth_end > depth_start + 5.0  # descending the helix (z is down)

@@ -122,3 +122,30 @@ def test_fosm_do_beats_fosm_beats_nominal_under_current():
         results[law] = out.e_norm_m
     assert results["nominal"] > results["fosm"] > results["fosm_do"]
     assert results["fosm_do"] < 0.02
+
+
+def test_3d_fosm_do_observes_a_constant_current_and_the_error_vanishes():
+    """n = 3: the translational observer (15) converges to a 3D current and e_v -> 0."""
+    from rmpf_link.paths import Helix
+    from rmpf_link.geometry import rot3_from_euler
+    from tests.kinematics import step_3d
+
+    w_n = 3.36 / 20.0
+    p = LawParams(
+        k_p=np.diag([0.3, 0.3, 0.3]), epsilon_m=np.array([1.0, 0.0, 0.0]), law="fosm_do", rho_m_s=0.1,
+        observer_translational=(2 * w_n, w_n**2),
+        u_min=np.array([-3.0, -1.0, -1.0, -1.0]), u_max=np.array([3.0, 1.0, 1.0, 1.0]),
+    )
+    ctl = MPFController(p, Helix(15.0, 4.0))
+    d_v = np.array([0.1, -0.05, 0.03])
+    pos, rot = np.array([12.0, 3.0, 1.0]), rot3_from_euler(0.0, 0.0, 1.0)
+    dt, t = 0.1, 0.0
+    from rmpf_link.controller import TargetState as TS
+
+    while t < 300.0:
+        tgt = TS(np.array([0.3 * t, 0.0, 0.0]), np.eye(3), np.array([0.3, 0.0, 0.0]), np.zeros(3))
+        out = ctl.step(VehiclePose(pos, rot), tgt, dt if t > 0 else 0.0)
+        pos, rot = step_3d(pos, rot, out.u_cmd, d_v, dt)
+        t += dt
+    assert np.allclose(out.d_v_hat_ned_m_s, d_v, atol=0.01), out.d_v_hat_ned_m_s
+    assert out.e_norm_m < 0.05

@@ -115,15 +115,16 @@ def test_extreme_inputs_saturate_not_crash():
     x0=st.tuples(st.floats(-15, 15), st.floats(-15, 15), st.floats(-10, 10)),
     euler=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), angle),
     which=st.sampled_from(["helix", "tilted"]),
+    law=st.sampled_from(["nominal", "fosm", "fosm_do"]),
 )
-@settings(max_examples=8, deadline=None)
-def test_3d_law_converges_from_random_initial_conditions(x0, euler, which):
+@settings(max_examples=12, deadline=None)
+def test_3d_law_converges_from_random_initial_conditions(x0, euler, which, law):
     """The 3D law (n = 3, Delta_eps 3x4) drives e -> 0 around a moving target in the kinematic model (1)."""
     path = Helix(15.0, 4.0) if which == "helix" else TiltedCircle(15.0, 0.3)
     p = LawParams(
         k_p=np.diag([0.3, 0.3, 0.3]),
         epsilon_m=np.array([1.0, 0.0, 0.0]),
-        law="fosm",
+        law=law,
         rho_m_s=0.1,
         u_min=np.array([-3.0, -1.0, -1.0, -1.0]),
         u_max=np.array([3.0, 1.0, 1.0, 1.0]),

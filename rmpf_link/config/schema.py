@@ -327,6 +327,7 @@ class DaemonConfig:
     start_gamma: Literal["nearest", "zero"] = "nearest"  # gamma when engaging: nearest path point, or 0 (the paper)
     pose_timeout_s: float = 1.0  # vehicle pose older than this: stop streaming (telemetry gap)
     engage_retry_s: float = 2.0  # --auto-engage: resend arm / mode requests this often until the heartbeat agrees
+    body_frame_3d: Literal["integrated", "attitude"] = "integrated"  # n = 3: R_v integrated from w, or from ATTITUDE
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.rate_hz <= 200.0:

@@ -12,6 +12,13 @@ Engagement rules (README, "Engagement and safety"):
   is not proof); once the vehicle has been engaged, or a pilot holds it armed in another mode,
   auto-engage is off for good (a pilot's take-over is never undone);
 - a restarted daemon finding the vehicle armed + guided simply resumes streaming.
+
+3D (n = 3): a vehicle that tracks a NED velocity and a yaw rate (ROV, copter) stays level, so
+its ATTITUDE cannot give the law's body frame. With ``daemon.body_frame_3d: integrated`` (the
+default) the daemon integrates R_v itself from the commanded body rates, R_v <- R_v exp(S(w) h),
+starting level at the vehicle's heading when it engages, and sends v_f R_v e1 with w_z; the
+position always comes from LOCAL_POSITION_NED. ``attitude`` takes R_v from ATTITUDE instead
+(a vehicle that really pitches and rolls as the law asks).
 """
 
 from __future__ import annotations
@@ -27,7 +34,10 @@ from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
 from rmpf_link.daemon.guidance import Guidance, TickResult, VehicleStatus
 from rmpf_link.daemon.intake import Verdict
-from rmpf_link.daemon.states import State
+from rmpf_link.controller import VehiclePose
+from rmpf_link.daemon.states import STREAMING_STATES, State
+from rmpf_link.estimation.types import rot_z
+from rmpf_link.geometry import orthonormalize, so3_exp
 from rmpf_link.links.autopilot_client import AutopilotClient
 
 NAMED_VALUE_PERIOD_S = 1.0
@@ -54,6 +64,8 @@ class DaemonEngine:
         self._was_engaged = False
         self.engage_requests_sent = 0
         self._pending_lines: list[str] = []
+        self._integrate_3d = cfg.controller.n == 3 and cfg.daemon.body_frame_3d == "integrated"
+        self._rot_v: np.ndarray | None = None  # the integrated 3D body frame while streaming
 
     # ------------------------------------------------------------------ inputs
     def on_mavlink(self, msg: mav.MAVLink_message, now_s: float) -> None:
@@ -72,7 +84,12 @@ class DaemonEngine:
     # ------------------------------------------------------------------ the tick
     def vehicle_status(self, now_s: float) -> VehicleStatus:
         c = self.client
-        return VehicleStatus(c.heartbeat_age_s(now_s), c.view.armed, c.guided, c.pose(), c.pose_age_s(now_s))
+        pose = c.pose()
+        if self._integrate_3d and pose is not None:
+            if self._rot_v is None or self.guidance.state not in STREAMING_STATES:
+                self._rot_v = rot_z(c.view.attitude_rpy_rad[2])  # level, at the vehicle's heading
+            pose = VehiclePose(pose.pos_ned_m, self._rot_v)
+        return VehicleStatus(c.heartbeat_age_s(now_s), c.view.armed, c.guided, pose, c.pose_age_s(now_s))
 
     def tick(self, now_s: float) -> TickOutput:
         c = self.client
@@ -101,14 +118,14 @@ class DaemonEngine:
                     lines.append("auto-engage: requesting " + ", ".join(_describe(m) for m in reqs))
                 self._next_engage_s = now_s + self.cfg.daemon.engage_retry_s
         if result.command is not None and vehicle.pose is not None:
-            messages.append(c.setpoint(result.command, self._send_pose(vehicle, result), now_s))
+            messages.append(c.setpoint(result.command, vehicle.pose, now_s))
+            if self._integrate_3d:
+                h = 1.0 / self.cfg.daemon.rate_hz
+                self._rot_v = orthonormalize(vehicle.pose.rot @ so3_exp(result.command[1:4] * h))
         if result.step is not None and now_s >= self._next_named_s:
             messages.extend(c.named_values(now_s, {"rmpf_err": result.step.e_norm_m, "rmpf_gdot": result.step.gamma_dot}))
             self._next_named_s = now_s + NAMED_VALUE_PERIOD_S
         return TickOutput(messages, self._record(now_s, vehicle, result), result, lines)
-
-    def _send_pose(self, vehicle: VehicleStatus, result: TickResult):
-        return vehicle.pose
 
     def _auto_engage_rules(self, now_s: float, vehicle: VehicleStatus, lines: list[str]) -> None:
         fresh = vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s

@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
 
     clock = SystemClock()
     started_mono = clock.monotonic()
-    log = FlightLog(log_dir)
+    log = FlightLog(log_dir, fsync=False)  # kill -9 safe without fsync; fsync would add ms of jitter to the loop
     log.write_header({"config": to_dict(cfg), "started_unix_s": clock.wall(), "rmpf_link_version": __version__})
     engine = DaemonEngine(cfg, hmac_key=target_key)
     try:

@@ -247,7 +247,7 @@ class InteractingCTModel(PlanarModel):
         f0, f1 = s.filters
         mixed = (
             mix_two(f0, f1, float(pi[0, 0] * mu[0] / c[0]), float(f0[0][2])),
-            mix_two(f0, f1, float(pi[0, 1] * mu[0] / c[1]), float(f1[0][2])),
+            mix_two(f0, f1, float(mu[0]), float(f1[0][2])),
         )
         (g0, l0), (g1, l1) = (m.update_likelihood(f, pos_ne_m, heading_rad) for m, f in zip(self.models, mixed))
         lmax = max(l0, l1)
@@ -287,6 +287,14 @@ class CoordinatedTurnEKF(HistoryEstimator):
 
     def __init__(self, cfg: EstimatorConfig) -> None:
         super().__init__(cfg, InteractingCTModel(cfg))
+
+    @property
+    def drift_ned_m_s(self) -> Array:
+        """Estimated drift (current) velocity (north, east), probability-weighted; zeros before the first sample."""
+        s = self._planar
+        if s is None:
+            return np.zeros(2)
+        return float(s.mu[0]) * s.filters[0][0][5:7] + float(s.mu[1]) * s.filters[1][0][5:7]
 
     @property
     def model_probabilities(self) -> tuple[float, float]:

@@ -18,6 +18,8 @@ valid MAVLink 2 signature (the same key file as the wire HMAC), or they are reje
 from __future__ import annotations
 
 import collections
+import hashlib
+import hmac
 import math
 import selectors
 import socket
@@ -216,31 +218,61 @@ def mavlink_position_from_message(msg: Any, signed: bool = False) -> MavlinkTarg
     return None
 
 
+MAVLINK2_MAGIC = 0xFD
+MAVLINK_IFLAG_SIGNED = 0x01
+SIGNATURE_BLOCK_BYTES = 13  # link id (1), timestamp (6), signature (6)
+
+
+class MavlinkSignatureCheck:
+    """MAVLink 2 signature and replay check: SHA-256(key + frame without signature)[:6].
+
+    The replay timestamp of a stream (link id, system, component) advances only on a valid
+    signature, so forged frames cannot block the genuine source.
+    """
+
+    def __init__(self, key: bytes) -> None:
+        self._key = key
+        self._last: dict[tuple[int, int, int], int] = {}
+
+    def accept(self, frame: bytes | bytearray) -> bool:
+        if len(frame) < SIGNATURE_BLOCK_BYTES + 12 or frame[0] != MAVLINK2_MAGIC or not frame[2] & MAVLINK_IFLAG_SIGNED:
+            return False  # MAVLink 1 or unsigned
+        expected = hashlib.sha256(self._key + bytes(frame[:-6])).digest()[:6]
+        if not hmac.compare_digest(expected, bytes(frame[-6:])):
+            return False
+        stream = (frame[-13], frame[5], frame[6])  # link id, system id, component id
+        timestamp = int.from_bytes(frame[-12:-6], "little")
+        if timestamp <= self._last.get(stream, -1):
+            return False  # replayed or reordered
+        self._last[stream] = timestamp
+        return True
+
+
 class MavlinkDatagramParser:
-    """Parses each datagram on its own (a truncated one cannot corrupt the next), keeping signing state."""
+    """Parses each datagram on its own (a truncated one cannot corrupt the next); checks signatures with a key."""
 
     def __init__(self, key: bytes | None = None) -> None:
-        self._signing = mavlink2.MAVLinkSigning()
-        self._signing.secret_key = key
+        self._check = MavlinkSignatureCheck(key) if key is not None else None
 
     def parse(self, data: bytes, counters: LinkCounters) -> list[MavlinkTargetPosition]:
         parser = mavlink2.MAVLink(None)
         parser.robust_parsing = True
-        parser.signing = self._signing
         out: list[MavlinkTargetPosition] = []
         try:
             msgs = parser.parse_buffer(data) or []
         except mavlink2.MAVError:
             counters.decode_errors += 1
             return out
+        if parser.buf_len() > 0:  # a truncated frame or garbage left over
+            counters.decode_errors += 1
         for msg in msgs:
             if msg.get_type() == "BAD_DATA":
-                if "signature" in str(getattr(msg, "reason", "")).lower():
-                    counters.rejected_signature += 1
-                else:
-                    counters.decode_errors += 1
+                counters.decode_errors += 1
                 continue
-            pos = mavlink_position_from_message(msg, signed=self._signing.secret_key is not None)
+            if self._check is not None and not self._check.accept(msg.get_msgbuf()):
+                counters.rejected_signature += 1
+                continue
+            pos = mavlink_position_from_message(msg, signed=self._check is not None)
             if pos is None:
                 counters.ignored += 1
             else:
