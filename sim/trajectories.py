@@ -17,6 +17,7 @@ Kinds:
 from __future__ import annotations
 
 import bisect
+import collections
 import itertools
 import math
 from dataclasses import dataclass
@@ -306,9 +307,13 @@ class SteeredTrajectory:
 
     n' = v cos psi, e' = v sin psi, psi' = sat(ff + wrap(chi_d - psi) / tau, r_max).
     The state is integrated on the grid t_k = k h (modes switch only at grid points) and
-    completed by one partial step to t, so :meth:`at` depends on t alone; queries earlier than
-    the last one restart from t = 0.
+    completed by one partial step to t, so :meth:`at` depends on t alone. The last
+    ``RECENT_STEPS`` grid states and one every ``CHECKPOINT_STEPS`` are kept, so a query
+    earlier than the last one (e.g. a sample instant after a truth query) restarts close by.
     """
+
+    CHECKPOINT_STEPS = 200
+    RECENT_STEPS = 400
 
     def __init__(
         self,
@@ -328,12 +333,13 @@ class SteeredTrajectory:
         self._tau = float(heading_time_constant_s)
         self._r_max = float(yaw_rate_max_rad_s)
         self._h = float(step_s)
-        self._restart()
-
-    def _restart(self) -> None:
         self._k = 0
         self._x = self._start
-        self._mode = self._guidance.next_mode(self._start[0], self._start[1], 0)
+        self._mode = guidance.next_mode(self._start[0], self._start[1], 0)
+        self._checkpoints: list[tuple[tuple[float, float, float], int]] = [(self._x, self._mode)]
+        self._recent: collections.deque[tuple[tuple[float, float, float], int]] = collections.deque(
+            [(self._x, self._mode)], maxlen=self.RECENT_STEPS
+        )  # grid states k - len + 1 .. k
 
     def _deriv(self, x: tuple[float, float, float], mode: int) -> tuple[float, float, float, float]:
         """(n', e', psi', speed) at state x."""
@@ -344,27 +350,48 @@ class SteeredTrajectory:
         rate = min(max(ff + wrap_angle_rad(chi - psi) / self._tau, -self._r_max), self._r_max)
         return self._speed * math.cos(psi), self._speed * math.sin(psi), rate, self._speed
 
-    def _rk4(self, x: tuple[float, float, float], h: float) -> tuple[float, float, float]:
-        m = self._mode
-        k1 = self._deriv(x, m)
-        k2 = self._deriv(tuple(xi + 0.5 * h * ki for xi, ki in zip(x, k1)), m)  # type: ignore[arg-type]
-        k3 = self._deriv(tuple(xi + 0.5 * h * ki for xi, ki in zip(x, k2)), m)  # type: ignore[arg-type]
-        k4 = self._deriv(tuple(xi + h * ki for xi, ki in zip(x, k3)), m)  # type: ignore[arg-type]
-        return tuple(xi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4))  # type: ignore[return-value]
+    def _rk4(self, x: tuple[float, float, float], h: float, m: int) -> tuple[float, float, float]:
+        n, e, p = x
+        a = self._deriv(x, m)
+        b = self._deriv((n + 0.5 * h * a[0], e + 0.5 * h * a[1], p + 0.5 * h * a[2]), m)
+        c = self._deriv((n + 0.5 * h * b[0], e + 0.5 * h * b[1], p + 0.5 * h * b[2]), m)
+        d = self._deriv((n + h * c[0], e + h * c[1], p + h * c[2]), m)
+        w = h / 6.0
+        return (
+            n + w * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]),
+            e + w * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1]),
+            p + w * (a[2] + 2.0 * b[2] + 2.0 * c[2] + d[2]),
+        )
 
     def at(self, t_s: float) -> TruthState:
         if t_s < 0.0:
             raise ValueError(f"t_s = {t_s!r}: expected >= 0")
         k_target = int(math.floor(t_s / self._h))
-        if k_target < self._k:
-            self._restart()
+        back = self._k - k_target
+        if back > 0:
+            if back < len(self._recent):
+                x, mode = self._recent[-1 - back]
+                return self._complete(t_s, k_target, x, mode)
+            i = k_target // self.CHECKPOINT_STEPS
+            self._k = i * self.CHECKPOINT_STEPS
+            self._x, self._mode = self._checkpoints[i]
+            self._recent.clear()
+            self._recent.append((self._x, self._mode))
         while self._k < k_target:
-            self._x = self._rk4(self._x, self._h)
+            self._x = self._rk4(self._x, self._h, self._mode)
             self._k += 1
             self._mode = self._guidance.next_mode(self._x[0], self._x[1], self._mode)
-        rest = t_s - self._k * self._h
-        x = self._rk4(self._x, rest) if rest > 0.0 else self._x
-        _, _, rate, speed = self._deriv(x, self._mode)
+            self._recent.append((self._x, self._mode))
+            if self._k == len(self._checkpoints) * self.CHECKPOINT_STEPS:
+                self._checkpoints.append((self._x, self._mode))
+        return self._complete(t_s, self._k, self._x, self._mode)
+
+    def _complete(self, t_s: float, k: int, x: tuple[float, float, float], mode: int) -> TruthState:
+        """The state at ``t_s`` from grid state ``x`` at step ``k`` (one partial step)."""
+        rest = t_s - k * self._h
+        if rest > 0.0:
+            x = self._rk4(x, rest, mode)
+        _, _, rate, speed = self._deriv(x, mode)
         return _planar_state(t_s, x[0], x[1], x[2], speed, rate)
 
 

@@ -24,7 +24,13 @@ from rmpf_link.estimation import (
     UpdateResult,
     make_estimator,
 )
-from rmpf_link.estimation.ct_ekf import CoordinatedTurnModel, mix_two, sinc_and_derivative
+from rmpf_link.estimation.ct_ekf import (
+    CoordinatedTurnModel,
+    IMMState,
+    InteractingCTModel,
+    mix_two,
+    sinc_and_derivative,
+)
 from rmpf_link.estimation.paper_kf import PaperCVModel
 from rmpf_link.estimation.types import rot_z
 from rmpf_link.geometry import rot2, wrap_angle_rad
@@ -264,6 +270,17 @@ def test_mix_two_averages_headings_across_the_wrap():
     x1, P1 = mix_two(a, b, 1.0, 0.0)
     np.testing.assert_allclose(x1, a[0], atol=1e-15)
     np.testing.assert_array_equal(P1, a[1])
+
+
+@pytest.mark.parametrize("mu", [(1.0, 0.0), (0.0, 1.0)])
+def test_imm_model_probabilities_never_lock_out(mu):
+    model = InteractingCTModel(config("ct_ekf"))
+    s = model.initial(np.array([0.0, 0.0]), 0.0)
+    s = IMMState(s.filters, np.array(mu), 0.0)  # a certain model and no time to switch
+    for z in ([0.0, 0.0], [1e4, -1e4], [0.1, 0.0]):
+        s = model.update(s, np.array(z), 3.0)
+        assert np.all(np.isfinite(s.mu)) and s.mu.sum() == pytest.approx(1.0)
+        assert all(np.all(np.isfinite(f[0])) for f in s.filters)
 
 
 def test_imm_switches_to_the_manoeuvre_model_in_a_sharp_turn():

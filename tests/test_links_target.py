@@ -7,6 +7,8 @@ import threading
 import time
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rmpf_link.codec.wire import TargetSample, decode_sample, encode_sample
 from rmpf_link.config import ConfigError, config_from_dict
@@ -95,6 +97,8 @@ def test_parse_valid_uris(text, kind, fields):
         ("zenoh://serial/dev/tty", "unknown Zenoh protocol"),
         ("zenoh+client://tcp/127.0.0.1", "missing HOST:PORT"),
         ("loopback://a b", "loopback name"),
+        ("udp://a\n:9000", "not a host name"),
+        ("udp://h:\u0661\u0662", "is not a number"),
     ],
 )
 def test_parse_errors_name_the_problem_and_the_allowed_forms(text, reason):
@@ -102,6 +106,30 @@ def test_parse_errors_name_the_problem_and_the_allowed_forms(text, reason):
         parse_target_uri(text)
     assert reason in str(err.value)
     assert ALLOWED_FORMS in str(err.value)
+
+
+@given(
+    ip=st.ip_addresses(v=4).map(str),
+    port=st.integers(1, 65535),
+    scheme=st.sampled_from(["udp", "mavlink+udp", "zenoh", "zenoh+client"]),
+)
+@settings(max_examples=100, deadline=None)
+def test_parse_round_trips_every_host_and_port(ip, port, scheme):
+    text = f"{scheme}://tcp/{ip}:{port}" if scheme.startswith("zenoh") else f"{scheme}://{ip}:{port}"
+    u = parse_target_uri(text)
+    if u.is_zenoh:
+        assert u.locator == f"tcp/{ip}:{port}"
+    else:
+        assert (u.host, u.port) == (ip, port)
+
+
+@given(text=st.text(max_size=40))
+@settings(max_examples=200, deadline=None)
+def test_parse_never_fails_other_than_with_a_uri_error(text):
+    try:
+        parse_target_uri(text)
+    except TargetUriError as exc:
+        assert ALLOWED_FORMS in str(exc)
 
 
 def test_config_rejects_a_bad_target_uri_with_its_key():

@@ -158,6 +158,18 @@ def test_every_command_is_acked_unknown_ones_unsupported() -> None:
     assert ack_of(reply, 176) == 0
 
 
+def test_navigation_noise_only_on_the_reported_pose() -> None:
+    import statistics
+
+    v = Vehicle(config(nav_ready_s=0.0, nav_noise_pos_std_m=0.5, nav_noise_heading_std_rad=0.02), 0.0)
+    out = v.advance(60.0)
+    norths = [m.x for m in of_type(out, "LOCAL_POSITION_NED")]
+    assert statistics.fmean(norths) == pytest.approx(100.0, abs=0.1)
+    assert statistics.pstdev(norths) == pytest.approx(0.5, rel=0.15)
+    assert statistics.pstdev([m.yaw for m in of_type(out, "ATTITUDE")]) == pytest.approx(0.02, rel=0.15)
+    assert v.truth().pos_ned_m[:2] == (100.0, -30.0) and v.truth().heading_rad == 0.0
+
+
 # ----------------------------------------------------------------------------- modes and arming
 
 
@@ -291,6 +303,15 @@ def test_boat_cannot_turn_at_zero_speed_and_drifts() -> None:
     assert truth.heading_rad == start.heading_rad
     assert truth.pos_ned_m[0] - start.pos_ned_m[0] == pytest.approx(0.2, abs=1e-9)
     assert truth.pos_ned_m[1] - start.pos_ned_m[1] == pytest.approx(0.2, abs=1e-9)
+
+
+def test_unicycle_plant_turns_on_the_spot() -> None:
+    v = ready_guided(config(plant="unicycle", current_ned_m_s=(0.0, 0.0)))
+    for k in range(1, 21):
+        v.handle(setpoint(8, MASK_VEL_YAW_RATE, vx=0.0, yaw_rate=0.5), 2.5 + 0.1 * k)
+        v.advance(2.5 + 0.1 * k)
+    assert v.truth().heading_rad == pytest.approx(0.5 * (2.0 - 0.5 * (1 - math.exp(-4.0))), abs=0.01)
+    assert v.truth().pos_ned_m[:2] == (100.0, -30.0)
 
 
 def test_guided_timeout_stops_then_station_keeps_and_resumes() -> None:

@@ -21,6 +21,8 @@ from sim.plants import (
     PlanarState,
     gauss_markov_step,
     gust_speed_m_s,
+    ned3d_ground_velocity,
+    planar_ground_velocity,
     saturate_ned3d,
     step_ned3d,
     step_planar,
@@ -50,6 +52,7 @@ def test_straight_line_with_current() -> None:
     assert x.north_m == pytest.approx(10.0 + (v * math.cos(psi) + 0.1) * 30.0, abs=1e-9)
     assert x.east_m == pytest.approx(-5.0 + (v * math.sin(psi) - 0.2) * 30.0, abs=1e-9)
     assert x.heading_rad == pytest.approx(psi, abs=1e-12)
+    assert planar_ground_velocity(x, d) == pytest.approx((v * math.cos(psi) + 0.1, v * math.sin(psi) - 0.2, 0.0))
 
 
 @pytest.mark.parametrize("params", [UNICYCLE, BOAT], ids=["unicycle", "boat"])
@@ -145,6 +148,8 @@ def test_ned3d_tracks_velocity_with_lag_and_current() -> None:
     assert x.east_m == pytest.approx(-0.5 * dist + 0.05 * t, abs=1e-8)
     assert x.down_m == pytest.approx(5.0 + 0.2 * dist, abs=1e-8)
     assert x.heading_rad == pytest.approx(0.1 * (t - 0.5 * (1 - math.exp(-t / 0.5))), abs=1e-8)
+    vn, ve, vd, r = ned3d_ground_velocity(x, d)
+    assert (vn, ve, vd, r) == pytest.approx((lag + 0.1, -0.5 * lag + 0.05, 0.2 * lag, 0.1 * (1 - math.exp(-t / 0.5))))
 
 
 def test_ned3d_saturation_keeps_direction() -> None:

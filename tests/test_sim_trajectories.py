@@ -102,12 +102,11 @@ def test_vector_field_loiter_converges_onto_and_holds_the_circle(start, heading)
 
 
 def test_steered_queries_in_any_order_agree():
+    times = [200.0, 50.0, 199.97, 200.02, 10.0, 333.3, 333.0]  # backwards: from the checkpoint before
     a = vector_field_loiter((0.0, 0.0), R, 1.0, "ccw", (150.0, 0.0), 0.0)
     b = vector_field_loiter((0.0, 0.0), R, 1.0, "ccw", (150.0, 0.0), 0.0)
-    late = a.at(200.0)
-    early = a.at(50.0)  # backwards: restarts from t = 0
-    assert b.at(50.0) == early
-    assert b.at(200.0) == late
+    out_of_order = {t: a.at(t) for t in times}
+    assert all(b.at(t) == out_of_order[t] for t in sorted(times))
 
 
 # ----------------------------------------------------------------------------- segments

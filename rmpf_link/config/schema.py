@@ -420,25 +420,32 @@ class VehicleSimConfig:
             "px4_offboard_min_stream_s",
         ):
             _non_negative(name, getattr(self, name))
-        for name in ("heartbeat_rate_hz", "position_rate_hz", "attitude_rate_hz", "sys_status_rate_hz", "vfr_hud_rate_hz"):
+        rates = ("heartbeat_rate_hz", "position_rate_hz", "attitude_rate_hz", "sys_status_rate_hz", "vfr_hud_rate_hz")
+        for name in rates:
             rate = getattr(self, name)
             if not 0.0 <= rate <= 50.0:
                 raise InvalidValue(name, rate, "expected a rate in 0..50 Hz (0 = off until requested)")
         if self.speed_min_m_s > 0.0 or self.speed_min_m_s >= self.speed_max_m_s:
-            raise InvalidValue("speed_min_m_s", self.speed_min_m_s, f"expected <= 0 and < speed_max_m_s ({self.speed_max_m_s})")
-        if (self.dialect == "ned_velocity") != (self.plant == "ned3d"):
             raise InvalidValue(
-                "dialect", self.dialect, f"plant {self.plant!r} needs dialect " + ("'ned_velocity'" if self.plant == "ned3d" else "'ardupilot' or 'px4'")
+                "speed_min_m_s", self.speed_min_m_s, f"expected <= 0 and < speed_max_m_s ({self.speed_max_m_s})"
             )
+        if (self.dialect == "ned_velocity") != (self.plant == "ned3d"):
+            needed = "'ned_velocity'" if self.plant == "ned3d" else "'ardupilot' or 'px4'"
+            raise InvalidValue("dialect", self.dialect, f"plant {self.plant!r} needs dialect {needed}")
         dims = (3,) if self.plant == "ned3d" else (2, 3)
         if len(self.current_ned_m_s) not in (2, 3):
-            raise InvalidValue("current_ned_m_s", list(self.current_ned_m_s), "expected 2 (north, east) or 3 (north, east, down) values")
-        if len(self.initial_pos_ned_m) not in dims:
             raise InvalidValue(
-                "initial_pos_ned_m", list(self.initial_pos_ned_m), "expected 3 values (north, east, down)" if self.plant == "ned3d" else "expected 2 or 3 values"
+                "current_ned_m_s", list(self.current_ned_m_s), "expected 2 (north, east) or 3 (north, east, down) values"
             )
+        if len(self.initial_pos_ned_m) not in dims:
+            allowed = "expected 3 values (north, east, down)" if self.plant == "ned3d" else "expected 2 or 3 values"
+            raise InvalidValue("initial_pos_ned_m", list(self.initial_pos_ned_m), allowed)
         if not any(self.mavlink_uri.startswith(s) for s in ("udpout:", "udpin:", "tcpin:", "tcp:")):
-            raise InvalidValue("mavlink_uri", self.mavlink_uri, "expected a pymavlink connection string udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT or tcp:HOST:PORT")
+            raise InvalidValue(
+                "mavlink_uri",
+                self.mavlink_uri,
+                "expected a pymavlink connection string udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT or tcp:HOST:PORT",
+            )
         if self.integration_hz < 100.0:
             raise InvalidValue("integration_hz", self.integration_hz, "expected >= 100 Hz")
         for name in ("system_id", "component_id"):

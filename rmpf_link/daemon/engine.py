@@ -133,6 +133,13 @@ class DaemonEngine:
             return
         if not self._seen_vehicle:
             self._seen_vehicle = True
+            if self.client.view.mav_type in (mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_TYPE_GROUND_ROVER) and (
+                self.cfg.controller.limits.speed_min_m_s <= 0.0
+            ):
+                lines.append(
+                    "warning: a rudder-steered boat/rover cannot turn without way on and "
+                    "controller.limits.speed_min_m_s is 0: set it (e.g. 0.3 m/s, see config/boat.yaml)"
+                )
             if self._engage_allowed and vehicle.armed and not vehicle.guided:
                 self._engage_allowed = False
                 lines.append("auto-engage off: the vehicle is armed in another mode (a pilot has it)")
@@ -150,7 +157,9 @@ class DaemonEngine:
             "guided": vehicle.guided,
             "hb_age_s": _num(vehicle.heartbeat_age_s),
             "pose_age_s": _num(vehicle.pose_age_s),
-            "target": {
+            "target": {"status": est.status, "age_s": _num(est.age_s)}
+            if est.status == "uninitialised"
+            else {
                 "status": est.status,
                 "age_s": _num(est.age_s),
                 "pos_ned_m": _vec(est.pos_ned_m),

@@ -40,6 +40,8 @@ class StatusWriter:
             "heartbeat_age_s": hb if hb != float("inf") else None,
             "setpoints_sent": g.setpoints,
             "target_samples_accepted": g.intake.accepted,
+            "target_samples_rejected": g.intake.rejected_total,
+            "target_samples_lost": g.intake.lost_seq,
             "mpf_error_m": g.last_error_m,
             "pid": os.getpid(),
         }

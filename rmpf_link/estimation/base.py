@@ -70,17 +70,16 @@ def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
 
 
 def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tuple[Array, Array, Array, Array]:
-    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and its covariance ``S``."""
+    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (its covariance's inverse)."""
     m = z.shape[0]
-    pht = P[:, :m]
-    s = P[:m, :m] + R
-    k = np.linalg.solve(s, pht.T).T
+    s_inv = np.linalg.inv(P[:m, :m] + R)
+    k = P[:, :m] @ s_inv
     y = z - x[:m]
     x_new = x + k @ y
     i_kh = np.eye(x.shape[0])
     i_kh[:, :m] -= k
     p_new = i_kh @ P @ i_kh.T + k @ R @ k.T
-    return x_new, 0.5 * (p_new + p_new.T), y, s
+    return x_new, 0.5 * (p_new + p_new.T), y, s_inv
 
 
 def wrapped_heading_measurement(z_heading_rad: float, heading_hat_rad: float) -> float:
@@ -212,7 +211,12 @@ class HistoryEstimator:
         return self._count(UpdateResult.FUSED_LATE, "fused_late") if late else self._count(UpdateResult.FUSED, "fused")
 
     def estimate(self, t_s: float) -> TargetEstimate:
-        """The state at the estimator's time (call :meth:`predict` first), or the timeout fallback at ``t_s``."""
+        """The state at the estimator's time (call :meth:`predict` first), or the timeout fallback at ``t_s``.
+
+        ``age_s = t_s - t_last`` (negative if ``t_s`` precedes the last sample's source time);
+        tracking: ``TargetEstimate.t_s`` is the time the state refers to (the estimator's time);
+        lost and uninitialised: the ``t_s`` asked for.
+        """
         if self._planar is None or self._last_meas is None or self._t_fused is None:
             return TargetEstimate(
                 t_s=float(t_s),
@@ -235,7 +239,7 @@ class HistoryEstimator:
             return TargetEstimate(
                 t_s=float(t_s),
                 pos_ned_m=pos,
-                heading_rad=float(m.heading_rad),
+                heading_rad=wrap_angle_rad(float(m.heading_rad)),
                 vel_ned_m_s=np.zeros(3),
                 yaw_rate_rad_s=0.0,
                 cov=self.model.readout(self._planar).cov.copy(),

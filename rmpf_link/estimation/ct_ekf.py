@@ -40,20 +40,24 @@ Both start from the first pose with ``u = r = c = 0``, standard deviations ``ini
 
 Accuracy, paper loiter (REFERENCE section 5: 1 Hz poses, noise 0.1 m^2 / 1e-4 rad^2, no delay;
 10 Hz predictions; 900 s scored over t >= 300 s at every 10 Hz prediction instant; 8 seeds;
-default configuration; ``tests/test_estimation_accuracy.py`` checks these with margins):
+default configuration; ``tests/test_estimation_accuracy.py`` checks shorter runs with margins):
 
 =============================  ==============  =============
 RMS error                      paper CV KF     this IMM
 =============================  ==============  =============
 velocity (m/s)                 0.119           0.013
-position (m)                   0.350           0.150
-heading (rad)                  0.0078          0.0067
-yaw rate (rad/s)               0.0025          0.0010
+position (m)                   0.350           0.142
+heading (rad)                  0.0078          0.0066
+yaw rate (rad/s)               0.0025          0.0017
 =============================  ==============  =============
 
-Other targets (3 seeds, 900 s, scored from 60 s; velocity RMS paper / IMM in m/s): straight
-line at 1 m/s 0.111 / 0.013; stop-and-go (1 m/s, 0.2 m/s^2 stops) 0.218 / 0.24; 90 degree turns
-at 0.15 rad/s every 100 s 0.160 / 0.035; figure eight of 60 m loops 0.119 / 0.016.
+Other targets (3 seeds, 900 s, scored from 60 s; velocity RMS in m/s, paper / IMM): straight
+line at 1 m/s 0.111 / 0.012; stop-and-go (1 m/s, stops at 0.2 m/s^2) 0.218 / 0.245; 90 degree
+turns at 0.15 rad/s every 100 s 0.160 / 0.034; figure eight of 60 m loops 0.119 / 0.018.
+A single CT-EKF tuned to cope with those manoeuvres (PSDs 1e-3 / 1e-6) reached only 0.034 on
+the loiter, 0.287 on stop-and-go and 0.080 in the sharp turns, hence the IMM.
+
+Cost (this machine, numpy 2): predict ~26 us (two EKFs), on-time update ~100 us, estimate ~18 us.
 """
 
 from __future__ import annotations
@@ -75,6 +79,7 @@ from rmpf_link.estimation.base import (
 from rmpf_link.geometry import Array, wrap_angle_rad
 
 _LOG_2PI = math.log(2.0 * math.pi)
+_MU_FLOOR = 1e-9  # smallest model probability carried into a mixing step
 _SERIES_BELOW = 1e-2  # |a| below which s(a) and s'(a) use their Taylor series
 
 
@@ -176,10 +181,10 @@ class CoordinatedTurnModel(PlanarModel):
         """Update, and the log-likelihood of the sample under the predicted state."""
         x = s[0]
         z = np.array([pos_ne_m[0], pos_ne_m[1], wrapped_heading_measurement(heading_rad, x[2])])
-        x, P, y, S = kf_update_leading_innovation(x, s[1], z, self.R)
+        x, P, y, s_inv = kf_update_leading_innovation(x, s[1], z, self.R)
         x[2] = wrap_angle_rad(x[2])
-        _, logdet = np.linalg.slogdet(S)
-        loglik = -0.5 * (float(y @ np.linalg.solve(S, y)) + logdet + 3.0 * _LOG_2PI)
+        log_det_s_inv = float(np.linalg.slogdet(s_inv)[1])  # S is SPD: det > 0; slogdet cannot underflow
+        loglik = -0.5 * (float(y @ s_inv @ y) - log_det_s_inv + 3.0 * _LOG_2PI)
         return (x, P), loglik
 
     def readout(self, s: FilterState) -> PlanarReadout:
@@ -242,16 +247,16 @@ class InteractingCTModel(PlanarModel):
 
     def update(self, s: IMMState, pos_ne_m: Array, heading_rad: float) -> IMMState:
         pi = self.transition_matrix(s.since_update_s)
-        mu = s.mu
+        mu = np.maximum(s.mu, _MU_FLOOR)  # no model is ever ruled out: no lock-out, and c > 0 below
+        mu = mu / mu.sum()
         c = mu @ pi  # predicted model probabilities
         f0, f1 = s.filters
         mixed = (
             mix_two(f0, f1, float(pi[0, 0] * mu[0] / c[0]), float(f0[0][2])),
-            mix_two(f0, f1, float(mu[0]), float(f1[0][2])),
+            mix_two(f0, f1, float(pi[0, 1] * mu[0] / c[1]), float(f1[0][2])),
         )
         (g0, l0), (g1, l1) = (m.update_likelihood(f, pos_ne_m, heading_rad) for m, f in zip(self.models, mixed))
-        lmax = max(l0, l1)
-        w = c * np.exp(np.array([l0, l1]) - lmax)
+        w = c * np.exp(np.array([l0, l1]) - max(l0, l1))  # the likelier model's factor is 1: w.sum() > 0
         return IMMState((g0, g1), w / w.sum(), 0.0)
 
     def readout(self, s: IMMState) -> PlanarReadout:

@@ -23,9 +23,9 @@ one 1 s prediction, so this filter's bandwidth depends on the tick rate (as in t
 implementation). The heading innovation is wrapped to [-pi, pi) and the heading state is kept
 wrapped. Matrices for the last ``dt`` are cached (the control tick is nearly constant).
 
-Measured on the paper loiter (REFERENCE section 5; 1 Hz poses, 10 Hz predictions; 4 seeds,
-t in [300, 900] s): see :mod:`rmpf_link.estimation.ct_ekf` for the numbers next to the
-improved filter's.
+Accuracy on the paper loiter (REFERENCE section 5; 1 Hz poses, 10 Hz predictions; 8 seeds,
+scored over t in [300, 900] s): velocity RMS 0.119 m/s, position 0.350 m; the table in
+:mod:`rmpf_link.estimation.ct_ekf` puts them next to the improved filter's.
 """
 
 from __future__ import annotations

@@ -16,6 +16,7 @@ from typing import Any, Protocol, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from rmpf_link.geodesy import quaternion_from_yaw
 from rmpf_link.links.target_sub import (
     DEFAULT_KEY_EXPR,
     EST_ATT_RATES,
@@ -173,8 +174,6 @@ class MavlinkTargetEncoder:
         t_unix_s: float | None = None,
     ) -> bytes:
         """FOLLOW_TARGET: position (degE7), alt, heading in ``attitude_q``, velocity when given."""
-        from rmpf_link.geodesy import quaternion_from_yaw
-
         caps = EST_POS | EST_ATT_RATES | (EST_VEL if vel_ned_m_s is not None else 0)
         vel = [float(v) for v in vel_ned_m_s] if vel_ned_m_s is not None else [0.0, 0.0, 0.0]
         cov = [float(v) for v in position_var_m2] if position_var_m2 is not None else [0.0, 0.0, 0.0]

@@ -30,11 +30,13 @@ from typing import Any, Callable, Literal, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from rmpf_link.geodesy import yaw_from_quaternion
 from rmpf_link.links.target_uri import TargetUri, parse_target_uri
 
 Clock = Callable[[], float]
 DEFAULT_KEY_EXPR = "rmpf/target/pose"
 UDP_MAX_DATAGRAM = 65535
+DRAIN_BATCH = 256
 
 # FOLLOW_TARGET est_capabilities bits (MAVLink common)
 EST_POS = 1 << 0
@@ -168,8 +170,6 @@ class LinkCounters:
 
 def mavlink_position_from_message(msg: Any, signed: bool = False) -> MavlinkTargetPosition | None:
     """The values of a pymavlink FOLLOW_TARGET / GLOBAL_POSITION_INT message; None for other types."""
-    from rmpf_link.geodesy import yaw_from_quaternion
-
     kind = msg.get_type()
     if kind == "FOLLOW_TARGET":
         caps = int(msg.est_capabilities)
@@ -343,7 +343,7 @@ class UdpSubscriber:
             sel.close()
 
     def _drain(self) -> None:
-        while True:
+        for _ in range(DRAIN_BATCH):  # bounded, so close() is seen even under a flood
             try:
                 data, addr = self._sock.recvfrom(UDP_MAX_DATAGRAM)
             except (BlockingIOError, InterruptedError):

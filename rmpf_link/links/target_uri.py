@@ -24,8 +24,8 @@ ALLOWED_FORMS = (
 )
 ZENOH_PROTOCOLS_WITH_PORT = ("tcp", "udp", "tls", "quic", "ws")
 ZENOH_PROTOCOLS_WITH_PATH = ("unixsock-stream",)
-_HOSTNAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
-_NAME = re.compile(r"^[A-Za-z0-9_.\-/]+$")
+_HOSTNAME = re.compile(r"(?=.{1,253}\Z)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*")
+_NAME = re.compile(r"[A-Za-z0-9_.\-/]+")
 
 
 class TargetUriError(ValueError):
@@ -77,9 +77,9 @@ def _host_port(uri: str, rest: str) -> tuple[str, int]:
             raise TargetUriError(uri, "missing HOST:PORT")
         if ":" in host:
             raise TargetUriError(uri, "an IPv6 host must be written [ADDRESS]:PORT")
-        if not _HOSTNAME.match(host):
+        if not _HOSTNAME.fullmatch(host):
             raise TargetUriError(uri, f"{host!r} is not a host name or IPv4 address")
-    if not port_text.isdigit() or not 1 <= int(port_text) <= 65535:
+    if not (port_text.isascii() and port_text.isdigit()) or not 1 <= int(port_text) <= 65535:
         raise TargetUriError(uri, f"port {port_text!r} is not a number in 1..65535")
     return host, int(port_text)
 
@@ -112,7 +112,7 @@ def parse_target_uri(uri: str) -> TargetUri:
     if scheme in ("zenoh", "zenoh+client"):
         return TargetUri(scheme, uri, locator=_locator(uri, rest))  # type: ignore[arg-type]
     if scheme == "loopback":
-        if not _NAME.match(rest):
+        if not _NAME.fullmatch(rest):
             raise TargetUriError(uri, "a loopback name uses letters, digits and _ . - /")
         return TargetUri("loopback", uri, name=rest)
     raise TargetUriError(uri, f"unknown scheme {scheme!r}")

@@ -1,0 +1,69 @@
+# The SITL stack of `rmpf-link demo --via-router`, one container per process:
+#   router  - Zenoh router (`rmpf-link router`); the target and the daemon are its clients
+#   target  - the target simulator, publishing its pose through the router
+#   vehicle - the SITL boat speaking MAVLink 2 to the daemon over UDP (the daemon binds)
+#   daemon  - the guidance daemon; its health is the image's HEALTHCHECK (`rmpf-link health`)
+# Run: docker compose up --build   (stop: docker compose down; logs stay in the rmpf-logs volume)
+# Config: ./config is mounted read-only at /config; config/compose.yaml holds the same URIs.
+# See docs/deployment.md for multi-host fleets and real vehicles.
+name: rmpf-link
+
+x-rmpf: &rmpf
+  image: rmpf-link:0.1.0
+  build: .
+  init: true  # tini as PID 1: forwards SIGTERM (every process exits 0 on it) and reaps children
+  cap_drop: [ALL]
+  security_opt: ["no-new-privileges:true"]
+  stop_grace_period: 15s
+  healthcheck:
+    disable: true  # the image's HEALTHCHECK is the daemon's; only the daemon service re-enables it
+
+services:
+  router:
+    <<: *rmpf
+    command: ["rmpf-link", "router", "--listen", "tcp/0.0.0.0:7447"]
+    ports:
+      - "7447:7447/tcp"  # clients on other hosts connect to zenoh+client://tcp/<this host>:7447
+    restart: unless-stopped
+
+  target:
+    <<: *rmpf
+    command: ["rmpf-sim", "target", "--config", "/config/compose.yaml",
+              "--target", "zenoh+client://tcp/router:7447",
+              "--truth", "/var/log/rmpf/target-truth.jsonl"]
+    volumes:
+      - ./config:/config:ro
+      - rmpf-logs:/var/log/rmpf
+    depends_on: [router]
+
+  daemon:
+    <<: *rmpf
+    command: ["rmpf-link", "run", "--config", "/config/compose.yaml",
+              "--mavlink", "udpin:0.0.0.0:14551",
+              "--target", "zenoh+client://tcp/router:7447",
+              "--log", "/var/log/rmpf", "--auto-engage"]
+    volumes:
+      - ./config:/config:ro
+      - rmpf-logs:/var/log/rmpf
+    depends_on: [router]
+    healthcheck:
+      test: ["CMD", "rmpf-link", "health", "--log", "/var/log/rmpf"]
+      interval: 10s
+      timeout: 5s
+      retries: 3
+      start_period: 30s
+
+  vehicle:
+    <<: *rmpf
+    # udpout: the vehicle sends to the daemon's service name; the daemon's udpin replies to
+    # the address it hears from. Started after the daemon so that name resolves.
+    command: ["rmpf-sim", "vehicle", "--config", "/config/compose.yaml",
+              "--mavlink", "udpout:daemon:14551",
+              "--truth", "/var/log/rmpf/vehicle-truth.jsonl"]
+    volumes:
+      - ./config:/config:ro
+      - rmpf-logs:/var/log/rmpf
+    depends_on: [daemon]
+
+volumes:
+  rmpf-logs: {}  # the daemon's flight.jsonl, telemetry.tlog, status.json, summary.json and the truth files
