@@ -1,6 +1,8 @@
 # rmpf_link default configuration: the paper's values (Reis et al., Sec. IV; REFERENCE section 5).
 # Valid for every command (rmpf-link run/demo/check-config, rmpf-sim vehicle/target/experiment).
 # Units are in the key names; frames are local NED (x north, y east, z down), headings from north, clockwise.
+# Every key is optional in your own files: missing keys take these values. The schema with the meaning
+# of every key is rmpf_link/config/schema.py; `rmpf-link check-config FILE` validates a file.
 controller:
   law: fosm_do
   k_p: [0.2, 0.2]
@@ -49,6 +51,15 @@ estimator:
   init_std_yaw_rate_rad_s: 0.1
   timeout_s: 10.0
   history_s: 5.0
+  ct_cruise_speed_psd_m2_s3: 2.0e-05
+  ct_cruise_yaw_rate_psd_rad2_s3: 1.0e-07
+  ct_manoeuvre_speed_psd_m2_s3: 0.01
+  ct_manoeuvre_yaw_rate_psd_rad2_s3: 0.001
+  ct_cruise_sojourn_s: 120.0
+  ct_manoeuvre_sojourn_s: 10.0
+  ct_current_psd_m2_s3: 1.0e-07
+  ct_init_std_speed_m_s: 2.0
+  ct_init_std_current_m_s: 0.3
 target_link:
   uri: zenoh://tcp/127.0.0.1:7461
   key_expr: rmpf/target/pose
@@ -76,18 +87,49 @@ daemon:
   rate_hz: 10.0
   auto_engage: false
   log_dir: null
+  start_gamma: nearest
+  pose_timeout_s: 1.0
+  engage_retry_s: 2.0
+  body_frame_3d: integrated
 vehicle_sim:
   plant: boat
+  dialect: ardupilot
+  mavlink_uri: udpout:127.0.0.1:14551
   tau_speed_s: 1.0
   tau_yaw_rate_s: 0.5
+  speed_min_m_s: -1.0
   speed_max_m_s: 2.5
+  vertical_speed_max_m_s: 1.0
   yaw_rate_max_rad_s: 0.6
+  boat_full_authority_speed_m_s: 1.0
   current_ned_m_s: [0.1, 0.1]
+  current_varying_sigma_m_s: 0.0
+  current_varying_tau_s: 300.0
+  gust_amplitude_m_s: 0.0
+  gust_duration_s: 5.0
+  gust_mean_interval_s: 60.0
   d_omega_rad_s: 0.0
+  current_when_disarmed: false
+  nav_noise_pos_std_m: 0.0
+  nav_noise_heading_std_rad: 0.0
+  nav_noise_vel_std_m_s: 0.0
+  seed: 0
   initial_pos_ned_m: [100.0, -30.0]
   initial_heading_rad: 0.0
   integration_hz: 100.0
   nav_ready_s: 3.0
+  wp_speed_m_s: 2.5
+  guided_timeout_s: 3.0
+  timeout_action: hold_position
+  loiter_radius_m: 2.0
+  px4_offboard_loss_timeout_s: 1.0
+  px4_offboard_min_stream_s: 1.0
+  heartbeat_rate_hz: 1.0
+  position_rate_hz: 10.0
+  attitude_rate_hz: 10.0
+  sys_status_rate_hz: 1.0
+  vfr_hud_rate_hz: 2.0
+  truth_rate_hz: 10.0
   system_id: 1
   component_id: 1
   signing_key_file: null
@@ -99,10 +141,55 @@ target_sim:
   speed_m_s: 1.0
   loiter_radius_m: 60.0
   loiter_center_ned_m: [0.0, 0.0]
+  direction: ccw
+  start_pos_ned_m: null
+  start_heading_rad: null
+  vector_field_gain_1_m: 0.05
+  heading_time_constant_s: 2.0
+  yaw_rate_max_rad_s: 0.3
+  figure_eight_radius_m: 30.0
+  leg_duration_s: 60.0
+  turn_angle_rad: 1.5707963267948966
+  turn_rate_rad_s: 0.3
+  go_duration_s: 60.0
+  stop_duration_s: 30.0
+  accel_m_s2: 0.1
+  waypoints_ned_m: []
+  waypoint_acceptance_m: 5.0
+  waypoints_loop: true
+  dimensions: 2
+  depth_m: 0.0
+  depth_amplitude_m: 0.0
+  depth_period_s: 120.0
   publish_rate_hz: 1.0
   meas_var_pos_m2: 0.1
   meas_var_heading_rad2: 0.0001
+  include_velocity: false
+  meas_var_vel_m2_s2: 0.01
+  include_covariance: false
+  wire_frame: ned
+  source_id: 1
+  origin_lat_deg: 41.185
+  origin_lon_deg: -8.704
+  origin_alt_m: 0.0
+  mavlink_message: follow_target
+  mavlink_system_id: 2
+  mavlink_component_id: 1
+  truth_rate_hz: 10.0
   seed: 0
+  channel:
+    loss_model: bernoulli
+    loss_rate: 0.0
+    mean_burst_length: 1.0
+    outages_s: []
+    delay_s: 0.0
+    jitter_s: 0.0
+    duplicate_prob: 0.0
+    reorder_prob: 0.0
+    reorder_delay_s: 2.0
+    router_pos_ned_m: null
+    range_loss_start_m: 100.0
+    range_loss_full_m: 400.0
 demo:
   duration_s: 180.0
   settle_s: 60.0

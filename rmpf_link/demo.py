@@ -27,12 +27,16 @@ from typing import IO, Any
 
 import numpy as np
 
-from rmpf_link.config import ConfigError, load_config
+import yaml
+
+from rmpf_link.config import Config, ConfigError, config_from_dict, load_config, to_dict
 from rmpf_link.daemon.flightlog import read_flight_log
 from rmpf_link.paths import path_from_config
 from rmpf_link.scoring import summarise, true_mpf_errors
 
-DEMO_CONFIG = Path(__file__).resolve().parents[1] / "config" / "boat.yaml"
+# The demo's configuration: the defaults plus a minimum forward speed for the boat plant (as
+# config/boat.yaml): a rudder-steered boat cannot turn without way on.
+DEMO_OVERRIDES = {"controller": {"limits": {"speed_min_m_s": 0.3}}}
 PROGRESS_PERIOD_S = 5.0
 FORBIDDEN_PORTS = {14550, 5760, 5762, 7447}
 
@@ -42,7 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", help="output folder (default ./rmpf-demo/<UTC timestamp>/)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--via-router", action="store_true", help="run through `rmpf-link router` (Zenoh client mode)")
-    p.add_argument("--config", help=f"configuration (default: {DEMO_CONFIG.relative_to(DEMO_CONFIG.parents[1])})")
+    p.add_argument("--config", help="configuration (default: the defaults for a boat, as config/boat.yaml)")
 
 
 def free_port(kind: int) -> int:
@@ -124,9 +128,7 @@ def score(out: Path, settle_s: float) -> dict[str, Any]:
     """``demo.json`` from the daemon's log and the simulators' truth (see :mod:`rmpf_link.scoring`)."""
     header, ticks, _events = read_flight_log(out / "daemon")
     cfg = header.get("config", {}) if header else {}
-    from rmpf_link.config import config_from_dict
-
-    c = config_from_dict(cfg) if cfg else load_config(None)
+    c = config_from_dict(cfg) if cfg else Config()
     vehicle = [r for r in _read_jsonl(out / "vehicle_truth.jsonl") if r.get("kind") == "state"]
     target = [r for r in _read_jsonl(out / "target_truth.jsonl") if r.get("type") == "truth"]
     t, err = true_mpf_errors(ticks, vehicle, target, path_from_config(c.path), np.asarray(c.controller.epsilon_m), "t", "t_monotonic_s")
@@ -142,9 +144,8 @@ def score(out: Path, settle_s: float) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg_path = Path(args.config) if args.config else DEMO_CONFIG
     try:
-        cfg = load_config(cfg_path)
+        cfg = load_config(args.config) if args.config else config_from_dict(DEMO_OVERRIDES, source="<demo defaults>")
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -155,6 +156,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out or Path("rmpf-demo") / dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
     out.mkdir(parents=True, exist_ok=True)
     print(f"rmpf-link demo: {duration:g} s, output in {out}", flush=True)
+    cfg_path = out / "config.yaml"  # the effective configuration, given to every process
+    cfg_path.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
 
     stop = threading.Event()
     old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}

@@ -6,10 +6,10 @@ numpy call on arrays of N (one per run): the same target, the same measurement n
 :func:`rmpf_link.fast_planar.planar_step` and the plant's RK4 of
 :func:`sim.plants.planar_rk4`, written out with the same formulas and the same association
 of every product, so the numbers equal the scalar runs' to rounding (a few ulps per step;
-tests/test_batch.py checks 1e-9 on the scored figures). The covariance of the paper filter
-does not depend on the measurements, and with no loss every run fuses at the same times, so
-one covariance (computed by the filter's own code) serves all runs and only the states are
-batched.
+tests/test_batch.py checks 1e-9 on the scored figures). The covariance and the gain of the
+paper filter do not depend on the measurements, and with no loss every run fuses at the same
+times, so one covariance and gain (computed by the filter's own code) serve all runs and only
+the states are batched.
 
 Vectorised: the base paper scenario and its current / rho / start / lag variants with the
 ``paper`` estimator, any law. Anything else (link loss, outages, the CT-EKF, recorded series)
@@ -29,6 +29,7 @@ import numpy as np
 
 from rmpf_link.config import Config, EstimatorConfig
 from rmpf_link.controller import LawParams
+from rmpf_link.estimation.base import kf_update_leading
 from rmpf_link.estimation.paper_kf import PaperCVModel
 from rmpf_link.observers import discrete_gains
 from rmpf_link.paths import Circle
@@ -38,6 +39,7 @@ from sim.trajectories import ExactLoiter
 
 TWO_PI = 2.0 * math.pi
 PATH_RADIUS_M = 20.0  # the scenario's path (sim.scenario: Circle(20.0))
+_UNIT_Z = tuple(np.eye(3))
 
 
 def vectorisable(estimator: str, sc: Scenario) -> bool:
@@ -228,7 +230,8 @@ def run_vectorised(law: str, seeds: Sequence[int], sc: Scenario = Scenario()) ->
                 kf_p = model.P0
             else:
                 zh = kf_x[:, 2] + wrap(zpsi - kf_x[:, 2])
-                gain = np.linalg.solve(kf_p[:3, :3] + model.R, kf_p[:, :3].T).T
+                # the filter's own gain K: its update of x = 0 with z = e_j is K e_j (K does not depend on x, z)
+                gain = np.column_stack([kf_update_leading(dummy_x, kf_p, e_j, model.R)[0] for e_j in _UNIT_Z])
                 innov = np.stack([zn - kf_x[:, 0], ze - kf_x[:, 1], zh - kf_x[:, 2]], axis=1)
                 kf_x = kf_x + innov @ gain.T
                 kf_x[:, 2] = wrap(kf_x[:, 2])

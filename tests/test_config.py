@@ -130,3 +130,9 @@ def test_check_config_cli(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         cli_main(["check-config"])
     assert exc.value.code == 2
+
+
+def test_boat_yaml_is_the_demo_configuration():
+    from rmpf_link.demo import DEMO_OVERRIDES
+
+    assert to_dict(load_config(ROOT / "config" / "boat.yaml")) == to_dict(config_from_dict(DEMO_OVERRIDES))

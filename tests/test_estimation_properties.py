@@ -54,7 +54,7 @@ def check_estimate(e) -> None:
     P = e.cov
     assert np.all(np.isfinite(P))
     scale = max(1.0, float(np.max(np.abs(P))))
-    np.testing.assert_allclose(P, P.T, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_array_equal(P, P.T)  # every step symmetrises
     assert float(np.linalg.eigvalsh(0.5 * (P + P.T)).min()) >= -1e-9 * scale
 
 

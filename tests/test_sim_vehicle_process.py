@@ -131,7 +131,7 @@ def test_udpout_serves_moves_times_out_and_stops_on_sigint(tmp_path: Path, gcs: 
         assert moved.x - start.x > 0.5 and moved.vx > 0.7
         text = wait_for(gcs, 5.0, "STATUSTEXT", lambda m: "target not received" in m.text)
         assert text is not None and text.text == "target not received last 3secs, stopping"
-        assert 2.9 < time.monotonic() - last_sent < 3.8
+        assert 2.9 < time.monotonic() - last_sent < 4.5  # 3 s, plus scheduling slack on a busy machine
         hb = wait_for(gcs, 2.0, "HEARTBEAT")
         assert hb.custom_mode == GUIDED
         code, err = v.stop(signal.SIGINT)

@@ -45,7 +45,7 @@ def observer_gains_from_rise_time(rise_time_s: float) -> tuple[float, float]:
 class ObserverConfig:
     """Disturbance observers (15), (16). Gains from ``rise_time_s`` unless given explicitly."""
 
-    rise_time_s: float = 20.0
+    rise_time_s: float = 20.0  # critically damped, ~20 s rise (the paper): w_n = 3.36 / rise_time_s
     translational_gains: tuple[float, float] | None = None  # [K1, K2] per axis (1/s, 1/s^2)
     rotational_gains: tuple[float, float] | None = None  # [k_w1, k_w2]
 
@@ -68,8 +68,8 @@ class LimitsConfig:
     """Actuation limits; per-channel saturation of u_v (Remark III.3)."""
 
     speed_min_m_s: float = 0.0  # lower forward-speed limit while engaged (boats need way on)
-    speed_max_m_s: float = 2.5
-    yaw_rate_max_rad_s: float = 0.6
+    speed_max_m_s: float = 2.5  # forward speed v_f upper limit
+    yaw_rate_max_rad_s: float = 0.6  # |w| (planar) / |w_z| (3D) limit
     roll_rate_max_rad_s: float = 0.6  # 3D only
     pitch_rate_max_rad_s: float = 0.6  # 3D only
 
@@ -88,8 +88,8 @@ class LimitsConfig:
 class TargetBoundsConfig:
     """Bounds assumed on the target's motion, used only for feasibility checks (Remark III.3)."""
 
-    speed_max_m_s: float = 1.0
-    yaw_rate_max_rad_s: float = 1.0 / 60.0
+    speed_max_m_s: float = 1.0  # the fastest the target is expected to move
+    yaw_rate_max_rad_s: float = 1.0 / 60.0  # the fastest it is expected to turn
     disturbance_max_m_s: float = 0.15  # bound on ||d|| (e.g. current speed)
 
     def __post_init__(self) -> None:
@@ -102,14 +102,14 @@ class TargetBoundsConfig:
 class ControllerConfig:
     """Law (8) with FOSM (9)/(14) and the disturbance observer (17); path dynamics (5), (20)."""
 
-    law: Literal["nominal", "fosm", "fosm_do"] = "fosm_do"
+    law: Literal["nominal", "fosm", "fosm_do"] = "fosm_do"  # nominal MPF (rho = 0), FOSM (9)/(14), FOSM + observer (17)
     k_p: tuple[float, ...] | tuple[tuple[float, ...], ...] = (0.2, 0.2)  # diagonal or full n x n
-    epsilon_m: tuple[float, ...] = (1.0, 0.0)
-    rho_m_s: float = 0.2
+    epsilon_m: tuple[float, ...] = (1.0, 0.0)  # the controlled point in the body frame; 2 values planar, 3 for 3D
+    rho_m_s: float = 0.2  # sliding-mode gain rho of (9), (10)
     boundary_layer_m: float = 0.5  # epsilon_w of (14)
-    gamma_dot_d_m_s: float = 1.0
-    k_eta: float = 4.0
-    g_err: Literal["sat", "smooth_dead_zone"] = "sat"
+    gamma_dot_d_m_s: float = 1.0  # nominal path speed (5)
+    k_eta: float = 4.0  # g_err = -k_eta sat(eta_v) (Sec. III-C); k_eta >= gamma_dot_d lets it stop gamma
+    g_err: Literal["sat", "smooth_dead_zone"] = "sat"  # the paper's sat, or the authors' tanh dead zone
     dead_zone_delta: float = 1.0  # only for g_err = smooth_dead_zone
     observer: ObserverConfig = field(default_factory=ObserverConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)

@@ -1,12 +1,11 @@
 """What both target estimators share: Kalman equations, depth filter, sample handling, history, timeout.
 
-Kalman equations (the standard ones, as in filterpy's functional ``predict``/``update``, whose
-results the tests check these against; filterpy itself is not imported here because it pulls
-in scipy, which imports ``threading`` and ``socket``, and the core must not):
+Kalman equations: filterpy's functional ``predict``/``update`` (Joseph form), with P
+symmetrised after every step so it stays exactly symmetric:
 
     predict:  x = F x,  P = F P F^T + Q
     update:   K = P H^T (H P H^T + R)^-1,  x = x + K (z - H x),
-              P = (I - K H) P (I - K H)^T + K R K^T      (Joseph form, then symmetrised)
+              P = (I - K H) P (I - K H)^T + K R K^T
 
 Both planar filters measure the first three states ``[x, y, psi]``, so ``H = [I_3 0]``.
 
@@ -47,6 +46,8 @@ from collections import deque
 from typing import Any, NamedTuple
 
 import numpy as np
+from filterpy.kalman import predict as fp_predict
+from filterpy.kalman import update as fp_update
 
 from rmpf_link.config.schema import EstimatorConfig
 from rmpf_link.estimation.types import COUNTER_NAMES, TargetEstimate, TargetMeasurement, UpdateResult
@@ -59,8 +60,20 @@ _RECENT_TIMES = 32  # fused source times remembered for duplicate detection
 
 
 def kf_predict(x: Array, P: Array, F: Array, Q: Array) -> FilterState:
-    """x = F x, P = F P F^T + Q."""
-    return F @ x, F @ P @ F.T + Q
+    """x = F x, P = F P F^T + Q (filterpy's ``predict``; symmetrised, so P stays exactly symmetric)."""
+    x_new, p_new = fp_predict(x, P, F, Q)
+    return x_new, 0.5 * (p_new + p_new.T)
+
+
+_H_CACHE: dict[tuple[int, int], Array] = {}
+
+
+def leading_h(m: int, n: int) -> Array:
+    """H = [I_m 0] (m x n): a measurement of the leading ``m`` states."""
+    h = _H_CACHE.get((m, n))
+    if h is None:
+        h = _H_CACHE[(m, n)] = np.eye(m, n)
+    return h
 
 
 def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
@@ -70,16 +83,9 @@ def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
 
 
 def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tuple[Array, Array, Array, Array]:
-    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (its covariance's inverse)."""
-    m = z.shape[0]
-    s_inv = np.linalg.inv(P[:m, :m] + R)
-    k = P[:, :m] @ s_inv
-    y = z - x[:m]
-    x_new = x + k @ y
-    i_kh = np.eye(x.shape[0])
-    i_kh[:, :m] -= k
-    p_new = i_kh @ P @ i_kh.T + k @ R @ k.T
-    return x_new, 0.5 * (p_new + p_new.T), y, s_inv
+    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (filterpy's ``update``)."""
+    x_new, p_new, y, _k, s, _ll = fp_update(x, P, z, R, leading_h(z.shape[0], x.shape[0]), return_all=True)
+    return x_new, 0.5 * (p_new + p_new.T), y, np.linalg.inv(s)
 
 
 def wrapped_heading_measurement(z_heading_rad: float, heading_hat_rad: float) -> float:

@@ -1,0 +1,246 @@
+"""The daemon as a process: CPU and RSS at 10 Hz, loop jitter at 50 Hz, end-to-end target latency.
+
+Rig: ``rmpf-link run --auto-engage`` against ``rmpf-sim vehicle`` (50 Hz position and attitude,
+``autopilot_link.telemetry_rate_hz`` 50) and ``rmpf-sim target`` (the paper loiter, 1 Hz, Zenoh
+peer), on loopback ports picked at run time, configs written to a temporary directory. The
+window starts once the flight log shows ENGAGED (setpoints streaming).
+
+* CPU % of one core and RSS: from outside, ``/proc/PID/stat`` (utime + stime, every thread)
+  at both ends of the window and ``/proc/PID/status`` VmRSS sampled at 1 Hz (max reported).
+* Loop jitter: from the daemon's flight log, whose tick ``t`` is ``time.monotonic()`` read at
+  the start of each tick, i.e. just before the setpoint is computed and sent: the period error
+  is ``t[k+1] - t[k] - 1/rate`` over the ENGAGED ticks of the window (headline: p99 of its
+  magnitude); the lateness against the best-fitting deadline grid is given beside it.
+* End-to-end latency: a harness runs the daemon's own :class:`~rmpf_link.daemon.loop.GuidanceLoop`
+  (real Zenoh subscriber, real MAVLink link to the vehicle process, flight log on) in this
+  process, with ``DaemonEngine.on_target_bytes`` wrapped to read ``time.monotonic()`` when it
+  returns (the sample is in the estimator: it fuses on arrival); the publisher process
+  (``bench.peers publish``, 20 Hz) reads ``time.monotonic()`` just before each ``put``. Both
+  clocks are the system-wide CLOCK_MONOTONIC. The Zenoh callback's arrival stamp splits the
+  figure into transport and in-daemon parts.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.common import (
+    PYTHON,
+    Child,
+    Figures,
+    cli,
+    engaged,
+    free_port,
+    measure_window,
+    stop_all,
+    summary,
+    tick_records,
+    wait_until,
+    write_yaml,
+)
+
+BASE_CONFIG: dict[str, Any] = {
+    "vehicle_sim": {
+        "initial_pos_ned_m": [90.0, 0.0],
+        "initial_heading_rad": -1.57,
+        "position_rate_hz": 50.0,
+        "attitude_rate_hz": 50.0,
+        "nav_ready_s": 0.5,
+    },
+    "autopilot_link": {"telemetry_rate_hz": 50.0},
+    "daemon": {"rate_hz": 10.0, "engage_retry_s": 0.5},
+}
+
+
+def config(rate_hz: float) -> dict[str, Any]:
+    cfg = json.loads(json.dumps(BASE_CONFIG))
+    cfg["daemon"]["rate_hz"] = rate_hz
+    return cfg
+
+
+class Rig:
+    """Target, vehicle and daemon processes on fresh loopback ports."""
+
+    def __init__(self, work: Path, rate_hz: float) -> None:
+        self.work = work
+        self.rate_hz = rate_hz
+        self.cfg_path = write_yaml(work / "rig.yaml", config(rate_hz))
+        self.log_dir = work / "daemon-log"
+        p_mav, p_tgt = free_port(), free_port()
+        target_uri = f"zenoh://tcp/127.0.0.1:{p_tgt}"
+        c = str(self.cfg_path)
+        self.children: list[Child] = []
+        self.target = self._start("target", cli("rmpf-sim", "target", "--config", c, "--target", target_uri))
+        self.daemon = self._start(
+            "daemon",
+            cli("rmpf-link", "run", "--config", c, "--mavlink", f"udpin:127.0.0.1:{p_mav}", "--target", target_uri,
+                "--log", str(self.log_dir), "--auto-engage"),
+        )  # fmt: skip
+        self.target.wait_line("READY", 30.0)
+        self.daemon.wait_line("READY", 30.0)
+        self.vehicle = self._start("vehicle", cli("rmpf-sim", "vehicle", "--config", c, "--mavlink", f"udpout:127.0.0.1:{p_mav}"))
+        self.vehicle.wait_line("READY", 30.0)
+        wait_until(lambda: engaged(self.log_dir / "flight.jsonl"), 40.0, "the daemon to engage")
+
+    def _start(self, name: str, argv: list[str]) -> Child:
+        child = Child(name, argv, self.work)
+        self.children.append(child)
+        return child
+
+    def pids(self) -> dict[str, int]:
+        return {"daemon": self.daemon.pid, "vehicle": self.vehicle.pid, "target": self.target.pid}
+
+    def stop(self) -> dict[str, Any]:
+        """Stop everything (daemon first, so it writes summary.json); returns the daemon's summary."""
+        rc = self.daemon.stop()
+        stop_all(self.children)
+        summary_path = self.log_dir / "summary.json"
+        out = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+        out["exit_code"] = rc
+        return out
+
+
+def period_errors(ticks: list[dict[str, Any]], rate_hz: float, t_from: float, t_to: float) -> dict[str, Any]:
+    """Interval error and grid lateness of the ENGAGED ticks with ``t_from <= t <= t_to``."""
+    t = np.array([r["t"] for r in ticks if r.get("state") == "ENGAGED" and t_from <= r["t"] <= t_to])
+    period = 1.0 / rate_hz
+    if t.size < 3:
+        return {"n": int(t.size)}
+    dt = np.diff(t)
+    err = dt - period
+    k = np.rint((t - t[0]) / period)
+    late = t - k * period
+    late = late - late.min()
+    skipped = int(np.sum(k[1:] - k[:-1] - 1))
+    return {
+        "ticks": int(t.size),
+        "period_s": period,
+        "abs_period_error_ms": summary(np.abs(err), 1e3),
+        "period_error_ms": summary(err, 1e3),
+        "lateness_vs_grid_ms": summary(late, 1e3),
+        "skipped_deadlines": skipped,
+        "observed_rate_hz": round(float((t.size - 1) / (t[-1] - t[0])), 3),
+    }
+
+
+def cpu_rss(work: Path, window_s: float, rate_hz: float) -> dict[str, Any]:
+    rig = Rig(work, rate_hz)
+    try:
+        time.sleep(1.0)  # past the engage ramp's first ticks
+        t_from = time.monotonic()
+        usage = measure_window(rig.pids(), window_s)
+        t_to = time.monotonic()
+    finally:
+        summ = rig.stop()
+    ticks = tick_records(rig.log_dir / "flight.jsonl")
+    return {
+        "rate_hz": rate_hz,
+        "window_s": window_s,
+        "usage": usage,
+        "jitter": period_errors(ticks, rate_hz, t_from, t_to),
+        "daemon_summary": {k: summ.get(k) for k in ("loop", "setpoints_sent", "final_state", "autopilot", "exit_code")},
+    }
+
+
+def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
+    """The instrumented in-process GuidanceLoop against a vehicle process and a publisher process."""
+    from rmpf_link.config import load_config
+    from rmpf_link.daemon.clock import SystemClock
+    from rmpf_link.daemon.engine import DaemonEngine
+    from rmpf_link.daemon.flightlog import FlightLog
+    from rmpf_link.daemon.loop import GuidanceLoop
+    from rmpf_link.links.mavlink_transport import PymavlinkTransport
+    from rmpf_link.links.target_sources import open_target_source
+
+    p_mav, p_tgt = free_port(), free_port()
+    cfg_dict = config(10.0)
+    cfg_dict["target_link"] = {"uri": f"zenoh://tcp/127.0.0.1:{p_tgt}"}
+    cfg_dict["autopilot_link"]["uri"] = f"udpin:127.0.0.1:{p_mav}"
+    cfg_dict["daemon"]["auto_engage"] = True
+    cfg_path = write_yaml(work / "e2e.yaml", cfg_dict)
+    cfg = load_config(str(cfg_path))
+    stamps_path = work / "publish_stamps.json"
+    children = []
+    publisher = Child("publisher", [PYTHON, "-m", "bench.peers", "publish", "--listen", cfg.target_link.uri[len("zenoh://"):],
+                                    "--rate", str(rate_hz), "--stamps", str(stamps_path)], work)  # fmt: skip
+    children.append(publisher)
+    clock = SystemClock()
+    engine = DaemonEngine(cfg)
+    absorbed: dict[int, tuple[float, float]] = {}
+    inner = engine.on_target_bytes
+
+    def timed(payload: bytes, arrival_s: float, wall_minus_mono_s: float):
+        verdict = inner(payload, arrival_s, wall_minus_mono_s)
+        done = time.monotonic()
+        if verdict.measurement is not None and verdict.measurement.seq is not None:
+            absorbed[int(verdict.measurement.seq)] = (arrival_s, done)
+        return verdict
+
+    engine.on_target_bytes = timed  # type: ignore[method-assign]
+    mav_link = target = log = None
+    try:
+        publisher.wait_line("READY", 20.0)
+        mav_link = PymavlinkTransport(cfg.autopilot_link.uri, cfg.autopilot_link.source_system, cfg.autopilot_link.source_component)
+        target = open_target_source(cfg.target_link, clock)
+        log = FlightLog(work / "e2e-log", fsync=False)
+        loop = GuidanceLoop(engine, mav_link, target, clock, log)
+        vehicle = Child("e2e_vehicle", cli("rmpf-sim", "vehicle", "--config", str(cfg_path), "--mavlink", f"udpout:127.0.0.1:{p_mav}"), work)
+        children.append(vehicle)
+        vehicle.wait_line("READY", 30.0)
+        t_start = time.monotonic()
+        loop.run_until(lambda: time.monotonic() - t_start > window_s)
+        state = engine.guidance.state.value
+    finally:
+        for c in children:
+            c.stop()
+        for link in (target, mav_link, log):
+            if link is not None:
+                link.close()
+    stamps = {int(k): v for k, v in json.loads(stamps_path.read_text()).items()}
+    warm = t_start + 1.0
+    rows = [(stamps[s], a, d) for s, (a, d) in sorted(absorbed.items()) if s in stamps and stamps[s] >= warm]
+    pub = np.array([r[0] for r in rows])
+    arr = np.array([r[1] for r in rows])
+    done = np.array([r[2] for r in rows])
+    sent_in_window = sum(1 for v in stamps.values() if warm <= v <= t_start + window_s)
+    return {
+        "publish_rate_hz": rate_hz,
+        "window_s": window_s,
+        "samples": len(rows),
+        "published_in_window": sent_in_window,
+        "final_state": state,
+        "publish_to_absorbed_ms": summary(done - pub, 1e3),
+        "publish_to_zenoh_callback_ms": summary(arr - pub, 1e3),
+        "callback_to_absorbed_ms": summary(done - arr, 1e3),
+        "loop_ticks": loop.stats.ticks,
+    }
+
+
+def run(quick: bool) -> Figures:
+    window = 6.0 if quick else 30.0
+    with tempfile.TemporaryDirectory(prefix="bench-daemon10-") as d10:
+        r10 = cpu_rss(Path(d10), window, 10.0)
+    with tempfile.TemporaryDirectory(prefix="bench-daemon50-") as d50:
+        r50 = cpu_rss(Path(d50), window, 50.0)
+    with tempfile.TemporaryDirectory(prefix="bench-e2e-") as de:
+        lat = e2e(Path(de), 6.0 if quick else 30.0)
+    fig = Figures()
+    fig.top = {
+        "daemon_cpu_percent_10hz": r10["usage"]["daemon"]["cpu_percent"],
+        "daemon_rss_mb": r10["usage"]["daemon"]["rss_mb"],
+        "loop_jitter_ms_p99_50hz": r50["jitter"].get("abs_period_error_ms", {}).get("p99", float("nan")),
+        "e2e_latency_ms_p99": lat["publish_to_absorbed_ms"].get("p99", float("nan")),
+    }
+    fig.detail = {
+        "daemon_10hz_detail": r10,
+        "daemon_50hz_detail": r50,
+        "loop_jitter_source": "daemon flight log tick times (time.monotonic at tick start), ENGAGED ticks in the window",
+        "e2e_latency_detail": lat,
+    }
+    return fig

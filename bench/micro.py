@@ -1,0 +1,200 @@
+"""Micro-benchmarks: one control step, the estimators, and the pymavlink / numpy baselines (in-process).
+
+Every call is timed alone (perf_counter_ns) over inputs cycled from a pre-drawn set, so the
+percentiles are per call. The headline control step is the scalar fast path
+(:func:`rmpf_link.fast_planar.planar_step`) of FOSM-DO on the paper's circle with path
+dynamics and saturation; the numpy step (:func:`rmpf_link.controller.mpf_step`) is beside it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import replace
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import numpy as np  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from bench.common import Figures, summary, time_batch_us, time_calls_us  # noqa: E402
+from rmpf_link.config import Config, EstimatorConfig  # noqa: E402
+from rmpf_link.controller import LawParams, MPFController, TargetState, VehiclePose  # noqa: E402
+from rmpf_link.estimation import make_estimator  # noqa: E402
+from rmpf_link.estimation.types import TargetMeasurement  # noqa: E402
+from rmpf_link.fast_planar import FastPlanarController, FastState, path_evaluator, planar_law, planar_step  # noqa: E402
+from rmpf_link.geometry import rot2, rot3_from_euler  # noqa: E402
+from rmpf_link.paths import Circle, Helix  # noqa: E402
+
+LAWS = ("nominal", "fosm", "fosm_do")
+N_INPUTS = 512
+
+
+def _planar_inputs(rng: np.random.Generator) -> list[tuple[VehiclePose, TargetState]]:
+    out = []
+    for _ in range(N_INPUTS):
+        tp = rng.normal(0.0, 40.0, 2)
+        out.append(
+            (
+                VehiclePose(tp + rng.normal(0.0, 25.0, 2), rot2(rng.uniform(-math.pi, math.pi))),
+                TargetState(tp, rot2(rng.uniform(-math.pi, math.pi)), rng.normal(0.0, 1.0, 2), float(rng.normal(0, 0.02))),
+            )
+        )
+    return out
+
+
+def _cycle(items: list) -> callable:
+    it = iter(())
+
+    def nxt():
+        nonlocal it
+        try:
+            return next(it)
+        except StopIteration:
+            it = iter(items)
+            return next(it)
+
+    return nxt
+
+
+def control_steps(n: int) -> tuple[dict, np.ndarray]:
+    """Per law: scalar core, drop-in class and numpy mpf_step; plus 3D mpf_step. Returns (detail, headline samples)."""
+    rng = np.random.default_rng(0)
+    inputs = _planar_inputs(rng)
+    base = Config().controller
+    path = Circle(20.0)
+    detail: dict = {}
+    headline = np.empty(0)
+    for law in LAWS:
+        params = LawParams.from_config(replace(base, law=law))
+        pl, ev = planar_law(params), path_evaluator(path)
+        scalars = [
+            (float(p.pos_ned_m[0]), float(p.pos_ned_m[1]), float(p.rot[0, 0]), float(p.rot[1, 0]),
+             float(t.pos_ned_m[0]), float(t.pos_ned_m[1]), float(t.rot[0, 0]), float(t.rot[1, 0]),
+             float(t.vel_ned_m_s[0]), float(t.vel_ned_m_s[1]), float(t.omega_rad_s))
+            for p, t in inputs
+        ]  # fmt: skip
+        nxt = _cycle(scalars)
+        state = [planar_step(pl, ev, FastState(0.0), *scalars[0], 0.0)[0]]
+
+        def core() -> None:
+            state[0] = planar_step(pl, ev, state[0], *nxt(), 0.1)[0]
+
+        fast_ctl, np_ctl = FastPlanarController(params, path), MPFController(params, path)
+        nxt_obj = _cycle(inputs)
+        fast_ctl.step(*inputs[0], 0.0)
+        np_ctl.step(*inputs[0], 0.0)
+        core_us = time_calls_us(core, n)
+        detail[f"planar/{law}/fast_core"] = summary(core_us)
+        detail[f"planar/{law}/fast_dropin"] = summary(time_calls_us(lambda: fast_ctl.step(*nxt_obj(), 0.1), n))
+        detail[f"planar/{law}/numpy_mpf_step"] = summary(time_calls_us(lambda: np_ctl.step(*nxt_obj(), 0.1), max(n // 4, 500)))
+        if law == "fosm_do":
+            headline = core_us
+    cfg3 = replace(base, epsilon_m=(1.0, 0.0, 0.0), k_p=(0.2, 0.2, 0.2))
+    params3 = LawParams.from_config(cfg3)
+    ctl3 = MPFController(params3, Helix())
+    inputs3 = [
+        (
+            VehiclePose(rng.normal(0, 20, 3), rot3_from_euler(*rng.uniform(-0.3, 0.3, 2), rng.uniform(-3, 3))),
+            TargetState(rng.normal(0, 20, 3), rot3_from_euler(0, 0, rng.uniform(-3, 3)), rng.normal(0, 1, 3), np.array([0, 0, 0.02])),
+        )
+        for _ in range(64)
+    ]
+    nxt3 = _cycle(inputs3)
+    ctl3.step(*inputs3[0], 0.0)
+    detail["3d/fosm_do/numpy_mpf_step"] = summary(time_calls_us(lambda: ctl3.step(*nxt3(), 0.1), max(n // 4, 500)))
+    return detail, headline
+
+
+def estimators(n: int) -> dict:
+    """predict (0.1 s ahead) and update (a sample at the filter's time) of both filters, timed separately."""
+    rng = np.random.default_rng(1)
+    out: dict = {}
+    for kind in ("paper", "ct_ekf"):
+        est = make_estimator(replace(EstimatorConfig(), type=kind))
+        t = 0.0
+        est.update(TargetMeasurement(t, np.array([60.0, 0.0]), -math.pi / 2, seq=0))
+        pred, upd = np.empty(n), np.empty(n)
+        clock = __import__("time").perf_counter_ns
+        for i in range(n + 200):
+            t += 0.1
+            phi = t / 60.0
+            meas = TargetMeasurement(
+                t, np.array([60 * math.cos(phi), 60 * math.sin(phi)]) + rng.normal(0, 0.3, 2), phi + math.pi / 2, seq=i + 1
+            )
+            t0 = clock()
+            est.predict(t)
+            t1 = clock()
+            est.update(meas)
+            t2 = clock()
+            if i >= 200:
+                pred[i - 200], upd[i - 200] = (t1 - t0) / 1e3, (t2 - t1) / 1e3
+        out[kind] = {"predict_us": summary(pred), "update_us": summary(upd)}
+    return out
+
+
+def pymavlink_baselines(n: int) -> dict:
+    """Pack (MAVLink 2, CRC) of a SET_POSITION_TARGET_LOCAL_NED and parse of a GLOBAL_POSITION_INT, per message."""
+    m = mav.MAVLink(None, srcSystem=1, srcComponent=191)
+    sp = mav.MAVLink_set_position_target_local_ned_message(1234, 1, 1, 8, 1479, 0, 0, 0, 1.2, 0, 0, 0, 0, 0, 0, 0.1)
+    pack_us = time_batch_us(lambda: sp.pack(m, force_mavlink1=False), n)
+    build_pack_us = time_batch_us(
+        lambda: mav.MAVLink_set_position_target_local_ned_message(1234, 1, 1, 8, 1479, 0, 0, 0, 1.2, 0, 0, 0, 0, 0, 0, 0.1).pack(m),
+        n,
+    )
+    gpi = mav.MAVLink_global_position_int_message(1000, 411850000, -87040000, 0, 0, 10, -20, 0, 9000)
+    frame = bytes(gpi.pack(mav.MAVLink(None, srcSystem=1, srcComponent=1)))
+    rx = mav.MAVLink(None, srcSystem=255, srcComponent=0)
+    rx.robust_parsing = True
+
+    def parse() -> None:
+        msgs = rx.parse_buffer(frame)
+        assert msgs and msgs[0].get_type() == "GLOBAL_POSITION_INT"
+
+    parse_us = time_batch_us(parse, n)
+    return {
+        "pack_us": round(pack_us, 3),
+        "construct_and_pack_us": round(build_pack_us, 3),
+        "parse_us": round(parse_us, 3),
+        "frame_bytes": len(frame),
+    }
+
+
+def numpy_baselines(n: int) -> dict:
+    """Per-call cost of the small numpy operations the numpy law is made of."""
+    r, v, a = rot2(0.3), np.array([1.0, 2.0]), np.array([0.5, -0.1])
+    return {
+        "matvec_2x2_us": round(time_batch_us(lambda: r @ v, n), 3),
+        "add_2_us": round(time_batch_us(lambda: np.add(v, a), n), 3),
+        "array_from_2_floats_us": round(time_batch_us(lambda: np.array([1.0, 2.0]), n), 3),
+        "norm_2_us": round(time_batch_us(lambda: np.linalg.norm(v), n), 3),
+    }
+
+
+def run(quick: bool) -> Figures:
+    n = 5_000 if quick else 50_000
+    ctl_detail, headline = control_steps(n)
+    est = estimators(2_000 if quick else 20_000)
+    mavb = pymavlink_baselines(n)
+    npb = numpy_baselines(n)
+    s = summary(headline)
+    fig = Figures()
+    fig.top = {
+        "control_step_us_p50": s["p50"],
+        "control_step_us_p99": s["p99"],
+        "estimator_predict_us_p50": est["paper"]["predict_us"]["p50"],
+        "estimator_update_us_p50": est["paper"]["update_us"]["p50"],
+        "baseline_pymavlink_pack_us": mavb["pack_us"],
+        "baseline_pymavlink_parse_us": mavb["parse_us"],
+        "baseline_numpy_call_us": npb["matvec_2x2_us"],
+    }
+    fig.detail = {
+        "control_step_us_detail": {
+            "headline": "planar/fosm_do/fast_core (rmpf_link.fast_planar.planar_step, circle path, sat g_err)",
+            **ctl_detail,
+        },
+        "estimator_us_detail": est,
+        "baseline_pymavlink_detail": mavb,
+        "baseline_numpy_detail": {"headline": "matvec_2x2_us (R @ v, the typical call of mpf_step)", **npb},
+    }
+    return fig

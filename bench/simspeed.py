@@ -1,0 +1,126 @@
+"""Simulation speed: the lockstep world's real-time factor and the 100-run Monte Carlo of the paper scenario.
+
+* Lockstep: :class:`sim.lockstep.World` (SITL vehicle at 100 Hz, target simulator, the daemon's
+  engine at 10 Hz, MAVLink 2 packed and parsed for real over the in-memory loopback), the
+  vehicle starting near the target; simulated seconds per wall second over a window after
+  engagement. Beside it: the same world with :class:`rmpf_link.fast_planar.FastPlanarController`
+  swapped into the engine (what wiring the fast path in buys), the scalar paper scenario
+  (``sim.scenario.run``: no codec, no daemon shell) and the floors set by the MAVLink codec and
+  the plant alone (their per-call costs times their counts per simulated second).
+* Monte Carlo: 100 runs (seeds 0..99) of the 900 s paper scenario with FOSM-DO and the paper
+  filter through :func:`sim.batch.run_batch` (vectorised across runs, both cores); baseline: one
+  scalar ``sim.scenario.run`` timed here, extrapolated to 100 runs on 2 processes.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+from bench.common import Figures
+from rmpf_link.config import Config, config_from_dict
+from rmpf_link.fast_planar import FastPlanarController
+from sim.batch import run_batch
+from sim.lockstep import World
+from sim.scenario import Scenario, run as scalar_run
+
+NEAR = {"vehicle_sim": {"initial_pos_ned_m": [90.0, 0.0], "initial_heading_rad": -1.57}}
+
+
+def _fast_engine(cfg: Config):
+    from rmpf_link.daemon.engine import DaemonEngine
+
+    engine = DaemonEngine(cfg, auto_engage=True)
+    g = engine.guidance
+    g.controller = FastPlanarController(g.params, g.path)
+    return engine
+
+
+def lockstep(sim_s: float, fast: bool) -> dict[str, Any]:
+    cfg = config_from_dict(NEAR, source="bench")
+    world = World(cfg, engine_factory=_fast_engine if fast else None)
+    world.run_until(20.0)  # engaged by then (nav ready, auto-engage)
+    state0 = world.state
+    sent0 = world.setpoints_received
+    t0 = time.perf_counter()
+    world.run_until(20.0 + sim_s)
+    wall = time.perf_counter() - t0
+    return {
+        "simulated_s": sim_s,
+        "wall_s": round(wall, 4),
+        "realtime_factor": round(sim_s / wall, 1),
+        "state_at_start": state0,
+        "state_at_end": world.state,
+        "setpoints_per_sim_s": round((world.setpoints_received - sent0) / sim_s, 2),
+        "mpf_error_m_at_end": round(world.true_mpf_error_m(), 3),
+        "vehicle_integration_hz": cfg.vehicle_sim.integration_hz,
+        "daemon_rate_hz": cfg.daemon.rate_hz,
+    }
+
+
+def _messages_per_sim_s(sim_s: float) -> float:
+    """MAVLink messages crossing the loopback per simulated second (both directions), counted on a short run."""
+    cfg = config_from_dict(NEAR, source="bench")
+    world = World(cfg)
+    world.run_until(20.0)
+    counts = {"n": 0}
+    for end in (world.companion, world.autopilot_end):
+        inner = end.send
+
+        def counted(msg, _inner=inner):
+            counts["n"] += 1
+            return _inner(msg)
+
+        end.send = counted  # type: ignore[method-assign]
+    world.run_until(20.0 + sim_s)
+    return counts["n"] / sim_s
+
+
+def monte_carlo(quick: bool) -> dict[str, Any]:
+    runs, duration = 100, (400.0 if quick else 900.0)  # quick: shorter runs; the cost is linear in duration
+    sc = Scenario(duration_s=duration)
+    workers = min(2, os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    res = run_batch("fosm_do", "paper", range(runs), sc, workers=workers)
+    wall = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    one = scalar_run("fosm_do", "paper", 0, sc)
+    scalar_s = time.perf_counter() - t1
+    scale = 900.0 / duration
+    rms = [r.rms_error_m for r in res]
+    return {
+        "runs": runs,
+        "duration_s": duration,
+        "workers": workers,
+        "wall_s": round(wall, 3),
+        "extrapolated_to_900s_runs": round(wall * scale, 3) if quick else None,
+        "mean_rms_error_m": round(sum(rms) / len(rms), 4),
+        "seed0_batched_vs_scalar_rms_m": [res[0].rms_error_m, one.rms_error_m],
+        "baseline_scalar_one_run_s": round(scalar_s, 3),
+        "baseline_scalar_100_runs_on_2_processes_s": round(scalar_s * runs * scale / workers, 2),
+    }
+
+
+def run(quick: bool, codec_us: float | None = None) -> Figures:
+    sim_s = 30.0 if quick else 300.0
+    ls = lockstep(sim_s, fast=False)
+    ls_fast = lockstep(sim_s, fast=True)
+    msgs = _messages_per_sim_s(10.0 if quick else 60.0)
+    mc = monte_carlo(quick)
+    scen_rtf = mc["duration_s"] / mc["baseline_scalar_one_run_s"]
+    mc_value = mc["extrapolated_to_900s_runs"] if quick else mc["wall_s"]
+    detail: dict[str, Any] = {
+        "lockstep_detail": {
+            "as_is": ls,
+            "with_fast_planar_controller": ls_fast,
+            "baseline_scalar_paper_scenario_realtime_factor": round(scen_rtf, 1),
+            "mavlink_messages_per_sim_s": round(msgs, 2),
+        },
+        "monte_carlo_detail": mc,
+    }
+    if codec_us is not None:
+        floor = msgs * codec_us
+        detail["lockstep_detail"]["codec_floor_us_per_sim_s"] = round(floor, 1)
+        detail["lockstep_detail"]["codec_only_ceiling_realtime_factor"] = round(1e6 / floor, 1)
+    return Figures({"lockstep_realtime_factor": ls["realtime_factor"], "monte_carlo_100_paper_s": mc_value}, detail)
