@@ -172,14 +172,15 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
     children.append(publisher)
     clock = SystemClock()
     engine = DaemonEngine(cfg)
-    absorbed: dict[int, tuple[float, float]] = {}
+    absorbed: dict[int, tuple[float, float, float]] = {}
     inner = engine.on_target_bytes
 
     def timed(payload: bytes, arrival_s: float, wall_minus_mono_s: float):
+        entered = time.monotonic()
         verdict = inner(payload, arrival_s, wall_minus_mono_s)
         done = time.monotonic()
         if verdict.measurement is not None and verdict.measurement.seq is not None:
-            absorbed[int(verdict.measurement.seq)] = (arrival_s, done)
+            absorbed[int(verdict.measurement.seq)] = (arrival_s, entered, done)
         return verdict
 
     engine.on_target_bytes = timed  # type: ignore[method-assign]
@@ -204,10 +205,11 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
                 link.close()
     stamps = {int(k): v for k, v in json.loads(stamps_path.read_text()).items()}
     warm = t_start + 1.0
-    rows = [(stamps[s], a, d) for s, (a, d) in sorted(absorbed.items()) if s in stamps and stamps[s] >= warm]
+    rows = [(stamps[s], *v) for s, v in sorted(absorbed.items()) if s in stamps and stamps[s] >= warm]
     pub = np.array([r[0] for r in rows])
     arr = np.array([r[1] for r in rows])
-    done = np.array([r[2] for r in rows])
+    entered = np.array([r[2] for r in rows])
+    done = np.array([r[3] for r in rows])
     sent_in_window = sum(1 for v in stamps.values() if warm <= v <= t_start + window_s)
     return {
         "publish_rate_hz": rate_hz,
@@ -218,18 +220,20 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
         "publish_to_absorbed_ms": summary(done - pub, 1e3),
         "publish_to_zenoh_callback_ms": summary(arr - pub, 1e3),
         "callback_to_absorbed_ms": summary(done - arr, 1e3),
+        "callback_to_engine_call_ms": summary(entered - arr, 1e3),
+        "engine_on_target_bytes_ms": summary(done - entered, 1e3),
         "loop_ticks": loop.stats.ticks,
     }
 
 
 def run(quick: bool) -> Figures:
-    window = 6.0 if quick else 30.0
+    window = 3.0 if quick else 30.0
     with tempfile.TemporaryDirectory(prefix="bench-daemon10-") as d10:
         r10 = cpu_rss(Path(d10), window, 10.0)
     with tempfile.TemporaryDirectory(prefix="bench-daemon50-") as d50:
         r50 = cpu_rss(Path(d50), window, 50.0)
     with tempfile.TemporaryDirectory(prefix="bench-e2e-") as de:
-        lat = e2e(Path(de), 6.0 if quick else 30.0)
+        lat = e2e(Path(de), 3.0 if quick else 30.0)
     fig = Figures()
     fig.top = {
         "daemon_cpu_percent_10hz": r10["usage"]["daemon"]["cpu_percent"],

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from dataclasses import replace
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -107,17 +108,21 @@ def control_steps(n: int) -> tuple[dict, np.ndarray]:
 
 
 def estimators(n: int) -> dict:
-    """predict (0.1 s ahead) and update (a sample at the filter's time) of both filters, timed separately."""
+    """predict (to the next tick) and update (a sample at the filter's time) of both filters, timed separately.
+
+    ``jittered``: tick times 0.1 k + N(0, 0.3 ms), as a real loop's (every dt differs); ``grid``:
+    exactly 0.1 k (dt repeats, so a filter caching its matrices by dt hits the cache).
+    """
     rng = np.random.default_rng(1)
     out: dict = {}
-    for kind in ("paper", "ct_ekf"):
+    for kind, jitter in (("paper", "jittered"), ("paper", "grid"), ("ct_ekf", "jittered")):
         est = make_estimator(replace(EstimatorConfig(), type=kind))
         t = 0.0
         est.update(TargetMeasurement(t, np.array([60.0, 0.0]), -math.pi / 2, seq=0))
         pred, upd = np.empty(n), np.empty(n)
-        clock = __import__("time").perf_counter_ns
+        clock = time.perf_counter_ns
         for i in range(n + 200):
-            t += 0.1
+            t = 0.1 * (i + 1) + (float(rng.normal(0.0, 3e-4)) if jitter == "jittered" else 0.0)
             phi = t / 60.0
             meas = TargetMeasurement(
                 t, np.array([60 * math.cos(phi), 60 * math.sin(phi)]) + rng.normal(0, 0.3, 2), phi + math.pi / 2, seq=i + 1
@@ -129,7 +134,7 @@ def estimators(n: int) -> dict:
             t2 = clock()
             if i >= 200:
                 pred[i - 200], upd[i - 200] = (t1 - t0) / 1e3, (t2 - t1) / 1e3
-        out[kind] = {"predict_us": summary(pred), "update_us": summary(upd)}
+        out[f"{kind}/{jitter}"] = {"predict_us": summary(pred), "update_us": summary(upd)}
     return out
 
 
@@ -182,8 +187,8 @@ def run(quick: bool) -> Figures:
     fig.top = {
         "control_step_us_p50": s["p50"],
         "control_step_us_p99": s["p99"],
-        "estimator_predict_us_p50": est["paper"]["predict_us"]["p50"],
-        "estimator_update_us_p50": est["paper"]["update_us"]["p50"],
+        "estimator_predict_us_p50": est["paper/jittered"]["predict_us"]["p50"],
+        "estimator_update_us_p50": est["paper/jittered"]["update_us"]["p50"],
         "baseline_pymavlink_pack_us": mavb["pack_us"],
         "baseline_pymavlink_parse_us": mavb["parse_us"],
         "baseline_numpy_call_us": npb["matvec_2x2_us"],
@@ -193,7 +198,7 @@ def run(quick: bool) -> Figures:
             "headline": "planar/fosm_do/fast_core (rmpf_link.fast_planar.planar_step, circle path, sat g_err)",
             **ctl_detail,
         },
-        "estimator_us_detail": est,
+        "estimator_us_detail": {"headline": "paper/jittered", **est},
         "baseline_pymavlink_detail": mavb,
         "baseline_numpy_detail": {"headline": "matvec_2x2_us (R @ v, the typical call of mpf_step)", **npb},
     }

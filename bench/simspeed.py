@@ -78,7 +78,7 @@ def _messages_per_sim_s(sim_s: float) -> float:
 
 
 def monte_carlo(quick: bool) -> dict[str, Any]:
-    runs, duration = 100, (400.0 if quick else 900.0)  # quick: shorter runs; the cost is linear in duration
+    runs, duration = 100, (330.0 if quick else 900.0)  # quick: shorter runs; the cost is linear in duration
     sc = Scenario(duration_s=duration)
     workers = min(2, os.cpu_count() or 1)
     t0 = time.perf_counter()
@@ -103,10 +103,10 @@ def monte_carlo(quick: bool) -> dict[str, Any]:
 
 
 def run(quick: bool, codec_us: float | None = None) -> Figures:
-    sim_s = 30.0 if quick else 300.0
+    sim_s = 20.0 if quick else 300.0
     ls = lockstep(sim_s, fast=False)
     ls_fast = lockstep(sim_s, fast=True)
-    msgs = _messages_per_sim_s(10.0 if quick else 60.0)
+    msgs = _messages_per_sim_s(5.0 if quick else 60.0)
     mc = monte_carlo(quick)
     scen_rtf = mc["duration_s"] / mc["baseline_scalar_one_run_s"]
     mc_value = mc["extrapolated_to_900s_runs"] if quick else mc["wall_s"]

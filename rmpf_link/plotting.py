@@ -262,6 +262,11 @@ def plot_error_comparison(series: Mapping[str, tuple[np.ndarray, np.ndarray]], p
     for label, (t_s, e_m) in series.items():
         plot_error(ax, np.asarray(t_s, dtype=float), np.asarray(e_m, dtype=float), label=label, lw=1.0)
     ax.set_title("MPF error: nominal MPF and robust MPF schemes")
+    values = np.concatenate([np.asarray(e, dtype=float) for _, e in series.values()])
+    values = values[np.isfinite(values) & (values > 0)]
+    if values.size and np.max(values) > 20.0 * np.median(values):  # a transient would hide the steady state
+        ax.set_yscale("log")
+        ax.set_ylim(max(float(np.percentile(values, 0.5)), 1e-3) * 0.8, float(np.max(values)) * 1.3)
     ax.legend(loc="upper right")
     return _save(fig, Path(path))
 

@@ -4,12 +4,18 @@ No sockets and no sleeps: the daemon's :class:`~rmpf_link.daemon.engine.DaemonEn
 the :class:`~sim.vehicle.Vehicle` through an in-memory MAVLink 2 loopback (messages are packed
 and parsed for real, signing included), and receives the target simulator's wire bytes at
 their channel delivery times. Faults are switches on the world: ``target_link_up``,
-``autopilot_link_up``; a pilot is :meth:`World.pilot_set_mode`.
+``autopilot_link_up``, ``deliver_to_daemon`` (a filter on the autopilot's messages: telemetry
+gaps, heartbeat loss), ``target_clock_skew_s`` (the target's UNIX clock minus the daemon's);
+a pilot is :meth:`World.pilot_set_mode` / :meth:`World.pilot_arm`; a third party on either
+MAVLink port is :meth:`World.inject_to_vehicle` / :meth:`World.inject_to_daemon`. With
+``signing_key`` both MAVLink ends sign (MAVLink 2) and the vehicle requires signatures;
+``wiretap`` (a list) records every raw frame on the link, as an eavesdropper would.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -18,7 +24,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from rmpf_link.config import Config
 from rmpf_link.daemon.clock import SimClock
 from rmpf_link.daemon.engine import DaemonEngine, TickOutput
-from rmpf_link.links.mavlink_transport import loopback_pair
+from rmpf_link.links.mavlink_transport import LoopbackEnd
 from sim.target import TargetSimulator, encoder_from_config
 from sim.vehicle import Vehicle
 
@@ -33,7 +39,8 @@ class WorldLog:
     events: list[tuple[float, str]] = field(default_factory=list)
     truth: list[tuple[float, tuple[float, float, float], float]] = field(default_factory=list)
     target_truth: list[tuple[float, tuple[float, float, float], float]] = field(default_factory=list)
-    statustexts: list[tuple[float, str]] = field(default_factory=list)
+    statustexts: list[tuple[float, str]] = field(default_factory=list)  # received by the daemon
+    sent_statustexts: list[tuple[float, int, str]] = field(default_factory=list)  # sent by it: (t, severity, text)
 
 
 class World:
@@ -46,22 +53,35 @@ class World:
         target_key: bytes | None = None,
         record: bool = False,
         engine_factory: Callable[[Config], DaemonEngine] | None = None,
+        signing_key: bytes | None = None,
     ) -> None:
         self.cfg = cfg
         self.clock = SimClock()
-        self.vehicle = Vehicle(cfg.vehicle_sim, t0_s=0.0)
+        self.signing_key = signing_key
+        self.vehicle = Vehicle(cfg.vehicle_sim, t0_s=0.0, signing_required=True if signing_key is not None else None)
         self.target = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, False, target_key))
         self.engine = (
             engine_factory(cfg) if engine_factory else DaemonEngine(cfg, hmac_key=target_key, auto_engage=auto_engage)
         )
         ids = (cfg.autopilot_link.source_system, cfg.autopilot_link.source_component)
-        self.companion, self.autopilot_end = loopback_pair(ids, (cfg.vehicle_sim.system_id, cfg.vehicle_sim.component_id))
+        to_vehicle: deque[bytes] = deque()
+        to_daemon: deque[bytes] = deque()
+        self._wire = {"to_vehicle": to_vehicle, "to_daemon": to_daemon}
+        self.companion = LoopbackEnd(to_daemon, to_vehicle, *ids)
+        self.autopilot_end = LoopbackEnd(to_vehicle, to_daemon, cfg.vehicle_sim.system_id, cfg.vehicle_sim.component_id)
+        self._chunks: dict[int, list[str]] = {}  # STATUSTEXT id -> chunks so far (MAVLink 2 long texts)
+        if signing_key is not None:
+            self.companion.setup_signing(signing_key, self.clock.wall())
+            self.autopilot_end.setup_signing(signing_key, self.clock.wall())
         self.period_s = 1.0 / cfg.daemon.rate_hz
         self.dt_s = 1.0 / cfg.vehicle_sim.integration_hz
         self._k = 0
         self._next_tick_s = 0.0
         self.target_link_up = True
         self.autopilot_link_up = True
+        self.deliver_to_daemon: Callable[[mav.MAVLink_message], bool] | None = None
+        self.target_clock_skew_s = 0.0
+        self.wiretap: list[tuple[str, bytes]] | None = None
         self.record = record
         self.log = WorldLog()
         self.last_output: TickOutput | None = None
@@ -74,8 +94,15 @@ class World:
     def _to_daemon(self, msgs: list[mav.MAVLink_message]) -> None:
         if not self.autopilot_link_up:
             return
+        keep = self.deliver_to_daemon
         for m in msgs:
-            self.autopilot_end.send(m)
+            if keep is None or keep(m):
+                raw = self.autopilot_end.send(m)
+                if self.wiretap is not None:
+                    self.wiretap.append(("to_daemon", raw))
+        self._daemon_receives()
+
+    def _daemon_receives(self) -> None:
         now = self.clock.now_s
         for msg, _raw in self.companion.recv():
             self.engine.on_mavlink(msg, now)
@@ -86,21 +113,60 @@ class World:
         if not self.autopilot_link_up:
             return
         for m in msgs:
-            self.companion.send(m)
+            raw = self.companion.send(m)
+            if self.wiretap is not None:
+                self.wiretap.append(("to_vehicle", raw))
+        self._vehicle_receives()
+
+    def _vehicle_receives(self) -> None:
         replies: list[mav.MAVLink_message] = []
+        now = self.clock.now_s
         for msg, _raw in self.autopilot_end.recv():
-            if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+            kind = msg.get_type()
+            if kind == "SET_POSITION_TARGET_LOCAL_NED":
                 self.setpoints_received += 1
-            replies.extend(self.vehicle.handle(msg, self.clock.now_s))
+            elif kind == "STATUSTEXT" and self.record:
+                self._log_statustext(now, msg)
+            replies.extend(self.vehicle.handle(msg, now))
         self._to_daemon(replies)
 
-    def pilot_set_mode(self, custom_mode: int) -> None:
-        """A ground station (sysid 255) switches the vehicle's mode (take-over / hand-over)."""
-        msg = mav.MAVLink_command_long_message(
-            self.cfg.vehicle_sim.system_id, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, custom_mode, 0, 0, 0, 0, 0
-        )
+    def _log_statustext(self, now: float, msg: mav.MAVLink_message) -> None:
+        """Reassemble MAVLink 2 chunked STATUSTEXT (same non-zero ``id``; a chunk < 50 bytes ends it)."""
+        raw = msg.text if isinstance(msg.text, bytes) else str(msg.text).encode()
+        chunk, last = _text(raw), b"\0" in raw or len(raw) < 50
+        if msg.id == 0:
+            self.log.sent_statustexts.append((now, msg.severity, chunk))
+            return
+        parts = self._chunks.setdefault(msg.id, [])
+        parts.append(chunk)
+        if last:
+            self.log.sent_statustexts.append((now, msg.severity, "".join(self._chunks.pop(msg.id))))
+
+    def inject_to_vehicle(self, raw: bytes) -> None:
+        """Bytes from a third party (an attacker, a replay) arrive at the vehicle's MAVLink port now."""
+        self._wire["to_vehicle"].append(bytes(raw))
+        self._vehicle_receives()
+
+    def inject_to_daemon(self, raw: bytes) -> None:
+        """Bytes from a third party arrive at the daemon's MAVLink port now."""
+        self._wire["to_daemon"].append(bytes(raw))
+        self._daemon_receives()
+
+    def _pilot(self, command: int, *params: float) -> None:
+        """A ground station (sysid 255, holding the signing key if there is one) sends a command."""
+        p = list(params) + [0.0] * (7 - len(params))
+        msg = mav.MAVLink_command_long_message(self.cfg.vehicle_sim.system_id, 1, command, 0, *p)
         msg._header = mav.MAVLink_header(msg.id, srcSystem=GCS_SYSTEM, srcComponent=190)
+        msg._signed = self.signing_key is not None
         self._to_daemon(self.vehicle.handle(msg, self.clock.now_s))
+
+    def pilot_set_mode(self, custom_mode: int) -> None:
+        """A ground station switches the vehicle's mode (take-over / hand-over)."""
+        self._pilot(mav.MAV_CMD_DO_SET_MODE, 1, custom_mode)
+
+    def pilot_arm(self, arm: bool) -> None:
+        """A ground station arms or disarms the vehicle."""
+        self._pilot(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0)
 
     def step(self) -> None:
         """Advance one integration step; tick the daemon when its deadline is reached."""
@@ -108,7 +174,7 @@ class World:
         t = self._k * self.dt_s
         self.clock.now_s = t
         self._to_daemon(self.vehicle.advance(t))
-        records, due = self.target.advance(t, self.clock.wall())
+        records, due = self.target.advance(t, self.clock.wall() + self.target_clock_skew_s)
         if self.record:
             for r in records:
                 tr = r.truth
@@ -153,3 +219,9 @@ class World:
         p_d = np.array(tgt.pos_ned_m[:2]) + rot2(tgt.heading_rad) @ g.path.position(g.controller.state.gamma)
         nose = np.array(tr.pos_ned_m[:2]) + rot2(tr.heading_rad) @ eps[:2]
         return float(np.linalg.norm(nose - p_d)) if math.isfinite(p_d[0]) else math.nan
+
+
+def _text(raw: object) -> str:
+    if isinstance(raw, bytes):
+        return raw.split(b"\0", 1)[0].decode("utf-8", "replace")
+    return str(raw).split("\0", 1)[0]

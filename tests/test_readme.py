@@ -23,3 +23,20 @@ def test_readme_opens_with_the_two_setup_commands():
     install_run, install_test = first_block
     assert install_run.startswith("python3 -m venv .venv && . .venv/bin/activate && pip install -e . && rmpf-")
     assert install_test == "python3 -m venv .venv && . .venv/bin/activate && pip install -e '.[test]' && pytest"
+
+
+def test_every_config_key_is_in_the_reference():
+    import dataclasses
+
+    from rmpf_link.config import Config
+
+    def keys(obj, prefix):
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if dataclasses.is_dataclass(v):
+                yield from keys(v, f"{prefix}{f.name}.")
+            else:
+                yield f"{prefix}{f.name}"
+
+    missing = [k for k in keys(Config(), "") if f"`{k}`" not in README]
+    assert missing == [], f"README configuration reference lacks {missing} (regenerate it)"

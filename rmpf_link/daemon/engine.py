@@ -103,7 +103,7 @@ class DaemonEngine:
             line = f"{t.old.value} -> {t.new.value}: {t.reason}"
             lines.append(line)
             severity = mav.MAV_SEVERITY_WARNING if t.new in (State.TARGET_LOST, State.HOLDING, State.DISCONNECTED) else mav.MAV_SEVERITY_INFO
-            messages.append(c.statustext(f"RMPF {t.new.value}: {t.reason}", severity))
+            messages.extend(c.statustexts(f"RMPF {t.new.value}: {t.reason}", severity))
         if result.state in (State.ENGAGED, State.TARGET_LOST):
             self._was_engaged = True
             self._engage_allowed = False

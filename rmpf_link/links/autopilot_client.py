@@ -40,6 +40,7 @@ HEARTBEAT_PERIOD_S = 1.0
 STREAM_REQUEST_PERIOD_S = 5.0
 ORIGIN_REQUEST_PERIOD_S = 2.0
 ARM_MAGIC_FORCE = 21196
+STATUSTEXT_BYTES = 50
 
 
 @dataclass
@@ -74,7 +75,8 @@ class AutopilotClient:
         self._next_stream_request_s = -math.inf
         self._next_origin_request_s = -math.inf
         self._boot_at_s: float | None = None
-        self.counters = {"heartbeats_rx": 0, "telemetry_rx": 0, "ignored_rx": 0, "reboots": 0}
+        self._statustext_id = 0
+        self.counters = {"heartbeats_rx": 0, "telemetry_rx": 0, "ignored_rx": 0, "invalid_rx": 0, "reboots": 0}
 
     # ------------------------------------------------------------------ identity and dialect
     @property
@@ -99,11 +101,18 @@ class AutopilotClient:
 
     # ------------------------------------------------------------------ input
     def on_message(self, msg: mav.MAVLink_message, now_s: float) -> None:
-        """Absorb one message from the link (others' messages are ignored)."""
+        """Absorb one message from the link (others' messages are ignored).
+
+        Telemetry with a non-finite value or an EKF origin off the globe is dropped and counted
+        (``invalid_rx``): a well-framed but corrupt message must not reach the law's state.
+        """
         if msg.get_srcSystem() != self.cfg.target_system:
             self.counters["ignored_rx"] += 1
             return
         kind = msg.get_type()
+        if not _valid(kind, msg):
+            self.counters["invalid_rx"] += 1
+            return
         v = self.view
         if kind == "HEARTBEAT":
             if msg.get_srcComponent() != self.cfg.target_component or msg.autopilot == mav.MAV_AUTOPILOT_INVALID:
@@ -228,8 +237,21 @@ class AutopilotClient:
             TYPE_MASK_VEL_YAWRATE, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
         )
 
-    def statustext(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> mav.MAVLink_statustext_message:
-        return mav.MAVLink_statustext_message(severity, text.encode("utf-8")[:50])
+    def statustexts(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> list[mav.MAVLink_statustext_message]:
+        """STATUSTEXT for ``text``: one message up to 50 bytes, else MAVLink 2 chunks.
+
+        Chunks share a non-zero ``id`` and count ``chunk_seq`` from 0; the last is shorter than
+        50 bytes (zero-padded: an empty one follows a text of a multiple of 50 bytes), so a ground
+        station reassembles the whole reason instead of showing its first 50 bytes.
+        """
+        data = text.encode("utf-8")
+        if len(data) <= STATUSTEXT_BYTES:
+            return [mav.MAVLink_statustext_message(severity, data)]
+        self._statustext_id = self._statustext_id % 0xFFFF + 1
+        chunks = [data[i : i + STATUSTEXT_BYTES] for i in range(0, len(data), STATUSTEXT_BYTES)]
+        if len(chunks[-1]) == STATUSTEXT_BYTES:
+            chunks.append(b"")
+        return [mav.MAVLink_statustext_message(severity, c, self._statustext_id, k) for k, c in enumerate(chunks)]
 
     def named_values(self, now_s: float, values: dict[str, float]) -> list[mav.MAVLink_named_value_float_message]:
         """NAMED_VALUE_FLOAT (names up to 10 characters) for the ground station's graphs."""
@@ -240,6 +262,16 @@ class AutopilotClient:
         if self._boot_at_s is None:
             self._boot_at_s = now_s
         return int((now_s - self._boot_at_s) * 1000.0) & 0xFFFFFFFF
+
+
+def _valid(kind: str, msg: mav.MAVLink_message) -> bool:
+    if kind == "LOCAL_POSITION_NED":
+        return all(math.isfinite(v) for v in (msg.x, msg.y, msg.z))
+    if kind == "ATTITUDE":
+        return all(math.isfinite(v) for v in (msg.roll, msg.pitch, msg.yaw, msg.yawspeed))
+    if kind == "GPS_GLOBAL_ORIGIN":
+        return abs(msg.latitude) <= 900_000_000 and abs(msg.longitude) <= 1_800_000_000
+    return True
 
 
 def _text(raw: object) -> str:

@@ -1,0 +1,158 @@
+"""Fleet scale: N daemons (20; ``--quick`` 4), each with its own SITL vehicle, following one target via a router.
+
+Processes on loopback, ports picked at run time: ``rmpf-link router --listen`` (Zenoh router;
+``bench.peers router`` if that subcommand is missing), ``rmpf-sim target`` as a Zenoh client
+publishing the paper loiter at 10 Hz, N ``rmpf-link run`` daemons at 10 Hz as Zenoh clients,
+each on its own MAVLink port with its vehicle's system id and path phase 2 pi i / N, and one
+``bench.fleet_host`` process hosting the N vehicles (default telemetry rates). The window
+starts when every flight log shows ENGAGED. Jitter: the period error of every daemon's
+ENGAGED ticks in the window (flight-log tick times), pooled; CPU: per daemon from
+``/proc/PID/stat`` over the window, from outside.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bench.common import (
+    PYTHON,
+    Child,
+    Figures,
+    cli,
+    engaged,
+    free_port,
+    free_ports,
+    measure_window,
+    stop_all,
+    summary,
+    tick_records,
+    wait_until,
+    write_yaml,
+)
+from bench.daemon import period_errors
+
+TARGET_START_NED_M = (60.0, 0.0)  # the loiter's start (due north of the centre), heading west
+TARGET_HEADING_RAD = -math.pi / 2
+PATH_RADIUS_M = 20.0
+
+
+def _router_argv(locator: str) -> tuple[list[str], str]:
+    if importlib.util.find_spec("rmpf_link.links.router") is not None:
+        return cli("rmpf-link", "router", "--listen", locator), "rmpf-link router"
+    return [PYTHON, "-m", "bench.peers", "router", "--listen", locator], "bench.peers router (rmpf-link router missing)"
+
+
+def follower_config(i: int, n: int, mav_port: int) -> dict[str, Any]:
+    """Vehicle i starts on its own phase of the path about the target's start pose."""
+    phase = 2.0 * math.pi * i / n
+    px, py = PATH_RADIUS_M * math.cos(phase), -PATH_RADIUS_M * math.sin(phase)  # ccw circle, target frame
+    c, s = math.cos(TARGET_HEADING_RAD), math.sin(TARGET_HEADING_RAD)
+    north = TARGET_START_NED_M[0] + c * px - s * py
+    east = TARGET_START_NED_M[1] + s * px + c * py
+    return {
+        "vehicle_sim": {
+            "system_id": i + 1,
+            "initial_pos_ned_m": [round(north, 3), round(east, 3)],
+            "initial_heading_rad": TARGET_HEADING_RAD,
+            "nav_ready_s": 0.5,
+            "mavlink_uri": f"udpout:127.0.0.1:{mav_port}",
+        },
+        "autopilot_link": {"target_system": i + 1},
+        "daemon": {"rate_hz": 10.0, "engage_retry_s": 0.5},
+        "path": {"phase_rad": round(phase, 6)},
+    }
+
+
+def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
+    locator = f"tcp/127.0.0.1:{free_port()}"
+    uri = f"zenoh+client://{locator}"
+    mav_ports = free_ports(n)
+    children: list[Child] = []
+    router_argv, router_kind = _router_argv(locator)
+    try:
+        router = Child("router", router_argv, work)
+        children.append(router)
+        router.wait_line("READY", 30.0)
+        tcfg = write_yaml(work / "target.yaml", {"target_sim": {"publish_rate_hz": 10.0}})
+        target = Child("target", cli("rmpf-sim", "target", "--config", str(tcfg), "--target", uri), work)
+        children.append(target)
+        daemons, logs, cfgs = [], [], []
+        for i in range(n):
+            cfg = write_yaml(work / f"follower{i}.yaml", follower_config(i, n, mav_ports[i]))
+            log = work / f"log{i}"
+            d = Child(
+                f"daemon{i}",
+                cli("rmpf-link", "run", "--config", str(cfg), "--mavlink", f"udpin:127.0.0.1:{mav_ports[i]}",
+                    "--target", uri, "--log", str(log), "--auto-engage"),
+                work,
+            )  # fmt: skip
+            children.append(d)
+            daemons.append(d)
+            logs.append(log / "flight.jsonl")
+            cfgs.append(str(cfg))
+        target.wait_line("READY", 60.0)
+        for d in daemons:
+            d.wait_line("READY", 120.0)
+        host_argv = [PYTHON, "-m", "bench.fleet_host"]
+        for c in cfgs:
+            host_argv += ["--config", c]
+        host = Child("fleet_host", host_argv, work)
+        children.append(host)
+        host.wait_line("READY", 60.0)
+        wait_until(lambda: all(engaged(p) for p in logs), 120.0, f"all {n} daemons to engage")
+        time.sleep(1.0)
+        pids = {f"daemon{i}": d.pid for i, d in enumerate(daemons)}
+        pids.update({"fleet_host": host.pid, "router": router.pid, "target": target.pid})
+        t_from = time.monotonic()
+        usage = measure_window(pids, window_s)
+        t_to = time.monotonic()
+        for d in daemons:  # daemons first: each writes its summary
+            d.proc.send_signal(15)
+        exit_codes = [d.stop() for d in daemons]
+    finally:
+        stop_all(children)
+    per_daemon = []
+    pooled: list[float] = []
+    for log in logs:
+        ticks = tick_records(log)
+        per_daemon.append(period_errors(ticks, 10.0, t_from, t_to))
+        t = np.array([r["t"] for r in ticks if r.get("state") == "ENGAGED" and t_from <= r["t"] <= t_to])
+        if t.size > 1:
+            pooled.extend(np.abs(np.diff(t) - 0.1).tolist())
+    cpu = [usage[f"daemon{i}"]["cpu_percent"] for i in range(n)]
+    rss = [usage[f"daemon{i}"]["rss_mb"] for i in range(n)]
+    return {
+        "followers": n,
+        "window_s": window_s,
+        "router": router_kind,
+        "target_publish_rate_hz": 10.0,
+        "daemon_rate_hz": 10.0,
+        "pooled_abs_period_error_ms": summary(pooled, 1e3),
+        "per_daemon_p99_abs_period_error_ms": [d.get("abs_period_error_ms", {}).get("p99") for d in per_daemon],
+        "skipped_deadlines_total": int(sum(d.get("skipped_deadlines", 0) for d in per_daemon)),
+        "daemon_cpu_percent": {"mean": round(float(np.mean(cpu)), 3), "max": round(float(np.max(cpu)), 3), "all": cpu},
+        "daemon_rss_mb": {"mean": round(float(np.mean(rss)), 2), "max": round(float(np.max(rss)), 2)},
+        "fleet_host": usage["fleet_host"],
+        "router_usage": usage["router"],
+        "target_usage": usage["target"],
+        "daemon_exit_codes": exit_codes,
+    }
+
+
+def run(quick: bool) -> Figures:
+    with tempfile.TemporaryDirectory(prefix="bench-fleet-") as d:
+        res = measure(Path(d), 4 if quick else 20, 4.0 if quick else 30.0)
+    return Figures(
+        {
+            "fleet_20_loop_jitter_ms_p99": res["pooled_abs_period_error_ms"].get("p99", float("nan")),
+            "fleet_20_cpu_percent_per_daemon": res["daemon_cpu_percent"]["mean"],
+        },
+        {"fleet_detail": res},
+    )
