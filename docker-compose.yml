@@ -30,7 +30,7 @@ services:
     <<: *rmpf
     command: ["rmpf-sim", "target", "--config", "/config/compose.yaml",
               "--target", "zenoh+client://tcp/router:7447",
-              "--truth", "/var/log/rmpf/target-truth.jsonl"]
+              "--truth", "/var/log/rmpf/truth.jsonl"]
     volumes:
       - ./config:/config:ro
       - rmpf-logs:/var/log/rmpf
@@ -66,4 +66,4 @@ services:
     depends_on: [daemon]
 
 volumes:
-  rmpf-logs: {}  # the daemon's flight.jsonl, telemetry.tlog, status.json, summary.json and the truth files
+  rmpf-logs: {}  # flight.jsonl, telemetry.tlog, status.json, summary.json; truth.jsonl (target), vehicle-truth.jsonl

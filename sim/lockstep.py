@@ -15,7 +15,7 @@ MAVLink port is :meth:`World.inject_to_vehicle` / :meth:`World.inject_to_daemon`
 from __future__ import annotations
 
 import math
-from collections import deque
+from collections import Counter, deque
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -86,6 +86,7 @@ class World:
         self.log = WorldLog()
         self.last_output: TickOutput | None = None
         self.setpoints_received = 0
+        self.received_by_vehicle: Counter[str] = Counter()  # message types the vehicle got from the daemon
 
     @property
     def t_s(self) -> float:
@@ -123,6 +124,7 @@ class World:
         now = self.clock.now_s
         for msg, _raw in self.autopilot_end.recv():
             kind = msg.get_type()
+            self.received_by_vehicle[kind] += 1
             if kind == "SET_POSITION_TARGET_LOCAL_NED":
                 self.setpoints_received += 1
             elif kind == "STATUSTEXT" and self.record:

@@ -179,3 +179,38 @@ def test_3d_helix_around_a_moving_target_end_to_end():
     assert len(ticks[-1]["mpf"]["u_sent"]) == 4  # [v_f, w_x, w_y, w_z]
     depth_start, depth_end = ticks[0]["vehicle"]["pos_ned_m"][2], ticks[-1]["vehicle"]["pos_ned_m"][2]
     assert depth_end > depth_start + 5.0  # descending the helix (z is down)
+
+
+def test_px4_offboard_auto_engage_streams_first_and_flies_local_ned():
+    w = World(cfg(vehicle_sim={"dialect": "px4"}))
+    assert w.run_until(40.0, engaged)
+    assert w.engine.client.dialect == "px4"
+    assert w.vehicle.autopilot.mode_name.upper() == "OFFBOARD"
+    w.run_until(w.t_s + 60.0)
+    assert w.state == "ENGAGED"
+    sp = w.vehicle.autopilot.last_setpoint
+    assert sp is not None
+
+
+def test_ground_station_sees_state_changes_and_named_values(converged):
+    w = converged
+    got = w.received_by_vehicle
+    assert got["HEARTBEAT"] >= 200  # the companion's own 1 Hz heartbeat
+    assert got["STATUSTEXT"] >= 2  # at least DISCONNECTED -> STANDBY and STANDBY -> ENGAGED
+    engaged_s = next(t for t, line in w.log.events if "-> ENGAGED" in line)
+    streaming_s = w.t_s - engaged_s
+    assert got["NAMED_VALUE_FLOAT"] == pytest.approx(2 * streaming_s, abs=6)  # rmpf_err + rmpf_gdot at 1 Hz
+
+
+def test_commands_ramp_up_when_engaging(converged):
+    ramp_s = converged.cfg.safety.engage_ramp_s
+    ticks = [r for r in converged.log.ticks if r.get("mpf")]
+    t0 = ticks[0]["t"]
+    for r in ticks:
+        if r["t"] - t0 >= ramp_s:
+            break
+        alpha = (r["t"] - t0) / ramp_s
+        v_sat, w_sat = r["mpf"]["u_sat"]
+        v, w_ = r["mpf"]["u_sent"]
+        assert abs(w_) <= alpha * abs(w_sat) + 1e-5  # the log rounds to 1e-6
+        assert v <= max(alpha * v_sat, converged.cfg.controller.limits.speed_min_m_s) + 1e-5

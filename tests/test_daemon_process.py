@@ -21,7 +21,7 @@ def status(log_dir):
         return {}
 
 
-@pytest.mark.parametrize("kind", ["zenoh", "udp"])
+@pytest.mark.parametrize("kind", ["zenoh", "udp", "mavlink"])
 def test_daemon_engages_streams_converges_and_exits_cleanly(tmp_path, kind):
     cfg = tmp_path / "near.yaml"
     cfg.write_text(NEAR)
@@ -30,8 +30,10 @@ def test_daemon_engages_streams_converges_and_exits_cleanly(tmp_path, kind):
         import socket
 
         target = f"zenoh://tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
-    else:
+    elif kind == "udp":
         target = f"udp://127.0.0.1:{free_port()}"
+    else:  # FOLLOW_TARGET in WGS84, converted about the autopilot's EKF origin (GPS_GLOBAL_ORIGIN)
+        target = f"mavlink+udp://127.0.0.1:{free_port()}"
     log = tmp_path / "log"
     daemon = Proc(["-m", "rmpf_link.cli", "run", "--config", str(cfg), "--mavlink", f"udpin:127.0.0.1:{mav_port}",
                    "--target", target, "--log", str(log), "--auto-engage"])

@@ -142,3 +142,15 @@ def test_3d_law_converges_from_random_initial_conditions(x0, euler, which, law):
         t += dt
     assert norms[0] > 1.0 or max(norms[-100:]) < norms[0]
     assert max(norms[-100:]) < 0.05
+
+
+@given(eta=st.floats(-50, 50), k_eta=st.floats(0.1, 10), gd=st.floats(0.1, 3), delta=st.floats(0.1, 5))
+@settings(max_examples=200, deadline=None)
+def test_g_err_variants_oppose_the_gradient_and_are_bounded(eta, k_eta, gd, delta):
+    """Both g_err of Sec. III-C slow gamma when increasing it increases the error (eta > 0), and are bounded."""
+    for g in (laws.g_err_sat(eta, k_eta), laws.g_err_smooth_dead_zone(eta, k_eta, gd, delta)):
+        assert g * eta <= 0.0
+    assert abs(laws.g_err_sat(eta, k_eta)) <= k_eta
+    assert abs(laws.g_err_smooth_dead_zone(eta, k_eta, gd, delta)) <= 2 * k_eta * gd
+    # the dead zone: small gradients barely move gamma
+    assert abs(laws.g_err_smooth_dead_zone(0.01, k_eta, gd, 3.0)) < 0.01 * 2 * k_eta * gd * 0.02

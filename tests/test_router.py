@@ -46,28 +46,59 @@ def router():
     assert proc.stop(signal.SIGTERM) == 0, proc.err
 
 
+class ClientPair:
+    """A publishing and a subscribing client session of the router at ``locator``."""
+
+    KEY = "rmpf/test/router"
+
+    def __init__(self, locator: str) -> None:
+        self.pub_session = open_session(client_connect(locator))
+        self.sub_session = open_session(client_connect(locator))
+        self.got: list[bytes] = []
+        self.arrived = threading.Event()
+        self.sub_session.declare_subscriber(self.KEY, self._on_sample)
+        self.pub = self.pub_session.declare_publisher(self.KEY)
+
+    def _on_sample(self, sample) -> None:
+        self.got.append(sample.payload.to_bytes())
+        self.arrived.set()
+
+    def exchange(self, tag: str, timeout_s: float) -> bytes | None:
+        """Publish ``tag`` every 50 ms until one arrives (routes propagate asynchronously)."""
+        self.arrived.clear()
+        for _ in range(int(timeout_s / 0.05)):
+            self.pub.put(tag.encode())
+            if self.arrived.wait(0.05):
+                return self.got[-1]
+        return None
+
+    def close(self) -> None:
+        self.pub_session.close()
+        self.sub_session.close()
+
+
 def test_two_client_sessions_exchange_samples_through_the_router(router):
-    publisher_session = open_session(client_connect(router))
-    subscriber_session = open_session(client_connect(router))
-    got: list[bytes] = []
-    arrived = threading.Event()
-
-    def on_sample(sample) -> None:
-        got.append(sample.payload.to_bytes())
-        arrived.set()
-
+    pair = ClientPair(router)
     try:
-        subscriber_session.declare_subscriber("rmpf/test/router", on_sample)
-        pub = publisher_session.declare_publisher("rmpf/test/router")
-        # routes propagate asynchronously: publish until the first sample gets through
-        for i in range(200):
-            pub.put(f"sample {i}".encode())
-            if arrived.wait(0.05):
-                break
-        assert got and got[0].startswith(b"sample ")
+        assert pair.exchange("hello", 10.0) == b"hello"
     finally:
-        publisher_session.close()
-        subscriber_session.close()
+        pair.close()
+
+
+def test_clients_reconnect_to_a_restarted_router():
+    port = free_port(socket.SOCK_STREAM)
+    first = start_router(port)
+    pair = ClientPair(f"tcp/127.0.0.1:{port}")
+    try:
+        assert pair.exchange("before", 10.0) == b"before"
+        assert first.stop(signal.SIGTERM) == 0
+        second = start_router(port)
+        try:
+            assert pair.exchange("after", 15.0) == b"after"
+        finally:
+            assert second.stop(signal.SIGTERM) == 0
+    finally:
+        pair.close()
 
 
 def test_target_simulator_reaches_a_client_subscriber_through_the_router(router):

@@ -13,6 +13,11 @@ Engagement rules (README, "Engagement and safety"):
   auto-engage is off for good (a pilot's take-over is never undone);
 - a restarted daemon finding the vehicle armed + guided simply resumes streaming.
 
+Rejected target samples are reported, not only counted: at the first tick after a rejection,
+then at most every ``REJECTION_REPORT_PERIOD_S``, a log line and a STATUSTEXT (WARNING) give the
+count by reason since the last report and the last reason's detail (e.g. a clock skew shows as
+``future``, a spoofer without the key as ``bad_tag``).
+
 3D (n = 3): a vehicle that tracks a NED velocity and a yaw rate (ROV, copter) stays level, so
 its ATTITUDE cannot give the law's body frame. With ``daemon.body_frame_3d: integrated`` (the
 default) the daemon integrates R_v itself from the commanded body rates, R_v <- R_v exp(S(w) h),
@@ -41,6 +46,7 @@ from rmpf_link.geometry import orthonormalize, so3_exp
 from rmpf_link.links.autopilot_client import AutopilotClient
 
 NAMED_VALUE_PERIOD_S = 1.0
+REJECTION_REPORT_PERIOD_S = 10.0
 
 
 @dataclass
@@ -66,6 +72,9 @@ class DaemonEngine:
         self._pending_lines: list[str] = []
         self._integrate_3d = cfg.controller.n == 3 and cfg.daemon.body_frame_3d == "integrated"
         self._rot_v: np.ndarray | None = None  # the integrated 3D body frame while streaming
+        self._reported_rejections = dict(self.guidance.intake.rejected)
+        self._next_rejection_report_s = -math.inf
+        self._last_rejection: Verdict | None = None
 
     # ------------------------------------------------------------------ inputs
     def on_mavlink(self, msg: mav.MAVLink_message, now_s: float) -> None:
@@ -74,12 +83,17 @@ class DaemonEngine:
             self.guidance.intake.origin = self.client.view.origin
 
     def on_target_bytes(self, payload: bytes, now_s: float, wall_minus_mono_s: float) -> Verdict:
-        return self.guidance.on_target_bytes(payload, now_s, wall_minus_mono_s)
+        return self._noted(self.guidance.on_target_bytes(payload, now_s, wall_minus_mono_s))
 
     def on_target_sample(
         self, sample: TargetSample, now_s: float, wall_minus_mono_s: float, authenticated: bool = False
     ) -> Verdict:
-        return self.guidance.on_target_sample(sample, now_s, wall_minus_mono_s, authenticated)
+        return self._noted(self.guidance.on_target_sample(sample, now_s, wall_minus_mono_s, authenticated))
+
+    def _noted(self, verdict: Verdict) -> Verdict:
+        if verdict.measurement is None:
+            self._last_rejection = verdict
+        return verdict
 
     # ------------------------------------------------------------------ the tick
     def vehicle_status(self, now_s: float) -> VehicleStatus:
@@ -98,6 +112,7 @@ class DaemonEngine:
         vehicle = self.vehicle_status(now_s)
         self._auto_engage_rules(now_s, vehicle, lines)
         result = self.guidance.tick(now_s, vehicle)
+        self._report_rejections(now_s, messages, lines)
         if result.transition is not None:
             t = result.transition
             line = f"{t.old.value} -> {t.new.value}: {t.reason}"
@@ -126,6 +141,19 @@ class DaemonEngine:
             messages.extend(c.named_values(now_s, {"rmpf_err": result.step.e_norm_m, "rmpf_gdot": result.step.gamma_dot}))
             self._next_named_s = now_s + NAMED_VALUE_PERIOD_S
         return TickOutput(messages, self._record(now_s, vehicle, result), result, lines)
+
+    def _report_rejections(self, now_s: float, messages: list[mav.MAVLink_message], lines: list[str]) -> None:
+        rejected = self.guidance.intake.rejected
+        if now_s < self._next_rejection_report_s or rejected == self._reported_rejections:
+            return
+        new = {r: n - self._reported_rejections[r] for r, n in rejected.items() if n > self._reported_rejections[r]}
+        self._reported_rejections = dict(rejected)
+        self._next_rejection_report_s = now_s + REJECTION_REPORT_PERIOD_S
+        counts = ", ".join(f"{r} {n}" for r, n in new.items())
+        last = self._last_rejection
+        detail = f" (last: {last.reason}: {last.detail})" if last is not None and last.detail else ""
+        lines.append(f"target samples rejected: {counts}{detail}")
+        messages.extend(self.client.statustexts(f"RMPF target rejected: {counts}", mav.MAV_SEVERITY_WARNING))
 
     def _auto_engage_rules(self, now_s: float, vehicle: VehicleStatus, lines: list[str]) -> None:
         fresh = vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s
