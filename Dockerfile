@@ -29,4 +29,6 @@ EXPOSE 7447/tcp 14551/udp
 # Healthy while the daemon rewrites /var/log/rmpf/status.json and hears the autopilot's heartbeat
 HEALTHCHECK --interval=10s --timeout=5s --start-period=30s --retries=3 \
     CMD ["rmpf-link", "health", "--log", "/var/log/rmpf"]
-CMD ["rmpf-link", "run", "--config", "/config/compose.yaml", "--log", "/var/log/rmpf"]
+# Default: the daemon with the paper's configuration, MAVLink on 14551/udp (it binds), the target
+# through a Zenoh router named "router"; pass your own command for anything else (docs/deployment.md)
+CMD ["rmpf-link", "run", "--mavlink", "udpin:0.0.0.0:14551", "--target", "zenoh+client://tcp/router:7447", "--log", "/var/log/rmpf"]

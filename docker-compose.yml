@@ -4,7 +4,8 @@
 #   vehicle - the SITL boat speaking MAVLink 2 to the daemon over UDP (the daemon binds)
 #   daemon  - the guidance daemon; its health is the image's HEALTHCHECK (`rmpf-link health`)
 # Run: docker compose up --build   (stop: docker compose down; logs stay in the rmpf-logs volume)
-# Config: ./config is mounted read-only at /config; config/compose.yaml holds the same URIs.
+# Config: ./config is mounted read-only at /config; config/boat.yaml is the demo's configuration
+# (the paper's values, with the minimum forward speed a boat needs to turn).
 # See docs/deployment.md for multi-host fleets and real vehicles.
 name: rmpf-link
 
@@ -28,9 +29,9 @@ services:
 
   target:
     <<: *rmpf
-    command: ["rmpf-sim", "target", "--config", "/config/compose.yaml",
+    command: ["rmpf-sim", "target", "--config", "/config/boat.yaml",
               "--target", "zenoh+client://tcp/router:7447",
-              "--truth", "/var/log/rmpf/truth.jsonl"]
+              "--truth", "/var/log/rmpf/target_truth.jsonl"]
     volumes:
       - ./config:/config:ro
       - rmpf-logs:/var/log/rmpf
@@ -38,7 +39,7 @@ services:
 
   daemon:
     <<: *rmpf
-    command: ["rmpf-link", "run", "--config", "/config/compose.yaml",
+    command: ["rmpf-link", "run", "--config", "/config/boat.yaml",
               "--mavlink", "udpin:0.0.0.0:14551",
               "--target", "zenoh+client://tcp/router:7447",
               "--log", "/var/log/rmpf", "--auto-engage"]
@@ -57,13 +58,13 @@ services:
     <<: *rmpf
     # udpout: the vehicle sends to the daemon's service name; the daemon's udpin replies to
     # the address it hears from. Started after the daemon so that name resolves.
-    command: ["rmpf-sim", "vehicle", "--config", "/config/compose.yaml",
+    command: ["rmpf-sim", "vehicle", "--config", "/config/boat.yaml",
               "--mavlink", "udpout:daemon:14551",
-              "--truth", "/var/log/rmpf/vehicle-truth.jsonl"]
+              "--truth", "/var/log/rmpf/vehicle_truth.jsonl"]
     volumes:
       - ./config:/config:ro
       - rmpf-logs:/var/log/rmpf
     depends_on: [daemon]
 
 volumes:
-  rmpf-logs: {}  # flight.jsonl, telemetry.tlog, status.json, summary.json; truth.jsonl (target), vehicle-truth.jsonl
+  rmpf-logs: {}  # flight.jsonl, telemetry.tlog, status.json, summary.json; target_truth.jsonl, vehicle_truth.jsonl

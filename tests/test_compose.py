@@ -25,7 +25,8 @@ import yaml
 import rmpf_link.cli
 import sim.cli
 from rmpf_link.cli import main as rmpf_link_main
-from rmpf_link.config import load_config
+from rmpf_link.config import config_from_dict, load_config
+from rmpf_link.demo import DEMO_OVERRIDES
 from rmpf_link.links.router import check_locator
 from rmpf_link.links.target_uri import parse_target_uri
 from sim.vehicle_main import parse_uri as parse_vehicle_uri
@@ -153,13 +154,23 @@ def test_link_addresses_agree_between_services():
     assert args_of("daemon").auto_engage
 
 
-def test_compose_config_file_holds_the_same_addresses_as_the_commands():
-    cfg = load_config(host_path("daemon", args_of("daemon").config))
-    assert cfg.target_link.uri == args_of("daemon").target == args_of("target").target
-    assert cfg.autopilot_link.uri == args_of("daemon").mavlink
-    assert cfg.vehicle_sim.mavlink_uri == args_of("vehicle").mavlink
-    assert cfg.daemon.log_dir == args_of("daemon").log
-    assert not cfg.daemon.auto_engage, "auto-engage belongs on the SITL command line, not in a shared config"
+def test_services_run_the_demo_via_router_commands():
+    """The same subcommands, flags and configuration as ``rmpf-link demo --via-router``."""
+    flags = {
+        "router": {"--listen"},
+        "daemon": {"--config", "--mavlink", "--target", "--log", "--auto-engage"},
+        "target": {"--config", "--target", "--truth"},
+        "vehicle": {"--config", "--mavlink", "--truth"},
+    }
+    for name, expected in flags.items():
+        assert {a for a in command(name) if a.startswith("--")} == expected, name
+    # the demo's default configuration is config/boat.yaml's
+    boat = load_config(host_path("daemon", args_of("daemon").config))
+    assert boat == config_from_dict(DEMO_OVERRIDES)
+    assert {args_of(n).config for n in ("target", "daemon", "vehicle")} == {args_of("daemon").config}
+    # the truth files and the daemon's log share the log volume, named as the demo names them
+    assert PurePosixPath(args_of("target").truth).name == "target_truth.jsonl"
+    assert PurePosixPath(args_of("vehicle").truth).name == "vehicle_truth.jsonl"
 
 
 def test_only_the_daemon_has_a_healthcheck_and_it_reads_the_daemon_log():
@@ -192,10 +203,11 @@ def test_dockerfile_healthcheck_and_cmd_are_valid_invocations():
     assert health.command == "health" and health.log == args_of("daemon").log
     default = parse(json.loads(stage["CMD"]))
     assert default.command == "run" and default.log == health.log
+    assert (default.mavlink, default.target) == (args_of("daemon").mavlink, args_of("daemon").target)
     # the image carries config/ at /config (compose mounts the same directory over it)
     assert any(arg.split() == ["config/", "/config/"] for w, arg in final_stage() if w == "COPY")
-    assert (ROOT / "config" / PurePosixPath(default.config).relative_to("/config")).is_file()
-    load_config(ROOT / "config" / PurePosixPath(default.config).relative_to("/config"))
+    if default.config is not None:
+        load_config(ROOT / "config" / PurePosixPath(default.config).relative_to("/config"))
     # the log directory exists in the image and belongs to the runtime user
     assert any(health.log in arg and "install -d -o rmpf" in arg for w, arg in final_stage() if w == "RUN")
 

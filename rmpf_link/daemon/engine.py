@@ -67,7 +67,6 @@ class DaemonEngine:
         self._next_engage_s = -math.inf
         self._next_named_s = -math.inf
         self._seen_vehicle = False
-        self._was_engaged = False
         self.engage_requests_sent = 0
         self._pending_lines: list[str] = []
         self._integrate_3d = cfg.controller.n == 3 and cfg.daemon.body_frame_3d == "integrated"
@@ -120,7 +119,6 @@ class DaemonEngine:
             severity = mav.MAV_SEVERITY_WARNING if t.new in (State.TARGET_LOST, State.HOLDING, State.DISCONNECTED) else mav.MAV_SEVERITY_INFO
             messages.extend(c.statustexts(f"RMPF {t.new.value}: {t.reason}", severity))
         if result.state in (State.ENGAGED, State.TARGET_LOST):
-            self._was_engaged = True
             self._engage_allowed = False
         if self._engage_allowed and result.state == State.STANDBY and result.estimate.status != "uninitialised":
             if c.dialect == "px4":
@@ -171,8 +169,6 @@ class DaemonEngine:
             if self._engage_allowed and vehicle.armed and not vehicle.guided:
                 self._engage_allowed = False
                 lines.append("auto-engage off: the vehicle is armed in another mode (a pilot has it)")
-        if self._was_engaged and not vehicle.guided and self._engage_allowed:
-            self._engage_allowed = False
 
     # ------------------------------------------------------------------ log record
     def _record(self, now_s: float, vehicle: VehicleStatus, r: TickResult) -> dict[str, Any]:

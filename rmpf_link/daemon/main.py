@@ -16,7 +16,7 @@ from typing import Any
 
 from rmpf_link import __version__
 from rmpf_link.codec.keys import KeyFileError, load_key_file
-from rmpf_link.config import Config, ConfigError, load_config, to_dict
+from rmpf_link.config import Config, ConfigError, config_from_dict, load_config, to_dict
 from rmpf_link.daemon.clock import SystemClock
 from rmpf_link.daemon.engine import DaemonEngine
 from rmpf_link.daemon.health import StatusWriter
@@ -46,8 +46,6 @@ def _settings(args: argparse.Namespace) -> tuple[Config, bytes | None, bytes | N
         with_overrides["target_link"]["uri"] = args.target
     if args.auto_engage:
         with_overrides["daemon"]["auto_engage"] = True
-    from rmpf_link.config import config_from_dict
-
     cfg = config_from_dict(with_overrides, source=args.config or "<defaults + command line>")
     target_key = load_key_file(cfg.target_link.hmac_key_file) if cfg.target_link.hmac_key_file else None
     signing_key = load_key_file(cfg.autopilot_link.signing_key_file) if cfg.autopilot_link.signing_key_file else None
@@ -56,14 +54,9 @@ def _settings(args: argparse.Namespace) -> tuple[Config, bytes | None, bytes | N
 
 def run(args: argparse.Namespace) -> int:
     try:
-        cfg, target_key, signing_key = _settings(args)
-        from rmpf_link.links.target_sources import open_target_source, parse_target_uri
-
-        parse_target_uri(cfg.target_link.uri)
+        cfg, target_key, signing_key = _settings(args)  # URIs are validated with the rest of the config
     except (ConfigError, KeyFileError) as exc:
         return _fail(str(exc))
-    except ValueError as exc:
-        return _fail(f"--target: {exc}")
     check_config(cfg, source=args.config or "<defaults>")
 
     log_dir = Path(args.log or cfg.daemon.log_dir or Path("rmpf-logs") / dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
@@ -73,8 +66,9 @@ def run(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
 
-    from rmpf_link.daemon.flightlog import FlightLog
+    from rmpf_link.daemon.flightlog import FlightLog  # the I/O modules load only when running
     from rmpf_link.links.mavlink_transport import PymavlinkTransport
+    from rmpf_link.links.target_sources import open_target_source
 
     clock = SystemClock()
     started_mono = clock.monotonic()
