@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -227,11 +228,17 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
 
 
 def run(quick: bool) -> Figures:
+    """Full: the 10 Hz and 50 Hz rigs one after the other; quick: both at once (only completeness matters)."""
     window = 3.0 if quick else 30.0
-    with tempfile.TemporaryDirectory(prefix="bench-daemon10-") as d10:
-        r10 = cpu_rss(Path(d10), window, 10.0)
-    with tempfile.TemporaryDirectory(prefix="bench-daemon50-") as d50:
-        r50 = cpu_rss(Path(d50), window, 50.0)
+    with tempfile.TemporaryDirectory(prefix="bench-daemon10-") as d10, tempfile.TemporaryDirectory(prefix="bench-daemon50-") as d50:
+        if quick:
+            with ThreadPoolExecutor(max_workers=2) as pool:
+                f10 = pool.submit(cpu_rss, Path(d10), window, 10.0)
+                f50 = pool.submit(cpu_rss, Path(d50), window, 50.0)
+                r10, r50 = f10.result(), f50.result()
+        else:
+            r10 = cpu_rss(Path(d10), window, 10.0)
+            r50 = cpu_rss(Path(d50), window, 50.0)
     with tempfile.TemporaryDirectory(prefix="bench-e2e-") as de:
         lat = e2e(Path(de), 3.0 if quick else 30.0)
     fig = Figures()
@@ -245,6 +252,7 @@ def run(quick: bool) -> Figures:
         "daemon_10hz_detail": r10,
         "daemon_50hz_detail": r50,
         "loop_jitter_source": "daemon flight log tick times (time.monotonic at tick start), ENGAGED ticks in the window",
+        "rigs_concurrent": quick,
         "e2e_latency_detail": lat,
     }
     return fig

@@ -148,7 +148,7 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
 
 def run(quick: bool) -> Figures:
     with tempfile.TemporaryDirectory(prefix="bench-fleet-") as d:
-        res = measure(Path(d), 4 if quick else 20, 4.0 if quick else 30.0)
+        res = measure(Path(d), 4 if quick else 20, 3.0 if quick else 30.0)
     return Figures(
         {
             "fleet_20_loop_jitter_ms_p99": res["pooled_abs_period_error_ms"].get("p99", float("nan")),

@@ -2,7 +2,8 @@
 
 Every service's command and every HEALTHCHECK is parsed by the real CLI parsers; every
 ``--config`` is followed through the volume mounts to a file under ``config/`` that loads; the
-services' link addresses agree with each other and with ``config/compose.yaml``. Finally the
+services' link addresses agree with each other and the commands are those of ``rmpf-link demo
+--via-router`` (config/boat.yaml is the demo's configuration). Finally the
 stack's commands run as local processes (service names and ``0.0.0.0`` -> 127.0.0.1, ports ->
 free ones, container paths -> the mounted host paths) until the daemon is healthy and engaged.
 """

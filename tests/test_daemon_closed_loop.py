@@ -214,3 +214,14 @@ def test_commands_ramp_up_when_engaging(converged):
         v, w_ = r["mpf"]["u_sent"]
         assert abs(w_) <= alpha * abs(w_sat) + 1e-5  # the log rounds to 1e-6
         assert v <= max(alpha * v_sat, converged.cfg.controller.limits.speed_min_m_s) + 1e-5
+
+
+def test_px4_pilot_hand_over_without_auto_engage():
+    """PX4 refuses OFFBOARD without a setpoint stream: standing by, the daemon streams stop setpoints."""
+    w = World(cfg(vehicle_sim={"dialect": "px4"}), auto_engage=False)
+    w.run_until(5.0)
+    assert w.state == "STANDBY" and w.engine.engage_requests_sent == 0
+    w.pilot_arm(True)
+    w.pilot_set_mode(6)  # the pilot selects OFFBOARD (PX4: param2 = main mode 6)
+    assert w.run_until(w.t_s + 3.0, engaged)
+    assert w.vehicle.autopilot.mode_name.upper() == "OFFBOARD"

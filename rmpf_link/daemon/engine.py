@@ -120,9 +120,12 @@ class DaemonEngine:
             messages.extend(c.statustexts(f"RMPF {t.new.value}: {t.reason}", severity))
         if result.state in (State.ENGAGED, State.TARGET_LOST):
             self._engage_allowed = False
-        if self._engage_allowed and result.state == State.STANDBY and result.estimate.status != "uninitialised":
-            if c.dialect == "px4":
-                messages.append(c.zero_setpoint(now_s))  # PX4 takes OFFBOARD only with a setpoint stream
+        standing_by = result.state == State.STANDBY and result.estimate.status != "uninitialised"
+        if standing_by and c.dialect == "px4" and vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s:
+            # PX4 enters OFFBOARD only while a setpoint stream exists: stop setpoints (ignored outside
+            # OFFBOARD) let a pilot hand over, and auto-engage switch, at any time
+            messages.append(c.zero_setpoint(now_s))
+        if self._engage_allowed and standing_by:
             if now_s >= self._next_engage_s and vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s:
                 reqs = c.engage_requests()
                 if reqs:
