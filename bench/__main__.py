@@ -120,8 +120,8 @@ def ratios(out: dict[str, Any]) -> dict[str, Any]:
     cpu = g("daemon_cpu_percent_10hz")
     if cpu is not None:
         per_tick_us = cpu / 100.0 * 1e6 / 10.0
-        r["daemon_cpu_us_per_tick_10hz"] = round(per_tick_us, 1)
-        r["daemon_cpu_us_per_tick_over_pymavlink_parse"] = _ratio(per_tick_us, g("baseline_pymavlink_parse_us"))
+        r["daemon_cpu_us_per_loop_period_10hz"] = round(per_tick_us, 1)
+        r["daemon_cpu_us_per_loop_period_over_pymavlink_parse"] = _ratio(per_tick_us, g("baseline_pymavlink_parse_us"))
     ls = out.get("lockstep_detail", {})
     r["lockstep_over_scalar_paper_scenario_rtf"] = _ratio(g("lockstep_realtime_factor"), ls.get("baseline_scalar_paper_scenario_realtime_factor"))
     r["lockstep_over_codec_only_ceiling"] = _ratio(g("lockstep_realtime_factor"), ls.get("codec_only_ceiling_realtime_factor"), 3)

@@ -225,9 +225,23 @@ def rss_mb(pid: int) -> float:
     return math.nan
 
 
+def machine_busy_s() -> tuple[float, float]:
+    """(busy, total) CPU seconds of the whole machine since boot, summed over cores (/proc/stat)."""
+    with open("/proc/stat") as f:
+        v = [int(x) for x in f.readline().split()[1:]]
+    idle = v[3] + (v[4] if len(v) > 4 else 0)  # idle + iowait
+    total = sum(v[:8])
+    return (total - idle) / CLK_TCK, total / CLK_TCK
+
+
 def measure_window(pids: dict[str, int], window_s: float, sample_s: float = 1.0) -> dict[str, dict[str, float]]:
-    """CPU % of one core (mean over the window) and RSS (max of 1 Hz samples, MB) of each process, from outside."""
+    """CPU % of one core (mean over the window) and RSS (max of 1 Hz samples, MB) of each process, from outside.
+
+    ``_machine``: the whole machine over the same window (busy cores, and those not used by ``pids``),
+    so a figure taken while other work loads the machine says so.
+    """
     t0 = time.monotonic()
+    m0 = machine_busy_s()
     c0 = {k: cpu_seconds(p) for k, p in pids.items()}
     rss: dict[str, list[float]] = {k: [rss_mb(p)] for k, p in pids.items()}
     while True:
@@ -239,7 +253,15 @@ def measure_window(pids: dict[str, int], window_s: float, sample_s: float = 1.0)
             rss[k].append(rss_mb(p))
     t1 = time.monotonic()
     c1 = {k: cpu_seconds(p) for k, p in pids.items()}
-    return {
+    m1 = machine_busy_s()
+    ours = sum(c1[k] - c0[k] for k in pids)
+    busy = m1[0] - m0[0]
+    machine = {
+        "busy_cores": round(busy / (t1 - t0), 3),
+        "busy_cores_not_measured_processes": round(max(0.0, busy - ours) / (t1 - t0), 3),
+        "cores": os.cpu_count() or 0,
+    }
+    return {"_machine": machine} | {
         k: {
             "cpu_percent": round(100.0 * (c1[k] - c0[k]) / (t1 - t0), 3),
             "cpu_s": round(c1[k] - c0[k], 3),

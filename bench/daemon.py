@@ -38,6 +38,7 @@ from bench.common import (
     cli,
     engaged,
     free_port,
+    machine_busy_s,
     measure_window,
     stop_all,
     summary,
@@ -56,6 +57,7 @@ BASE_CONFIG: dict[str, Any] = {
     },
     "autopilot_link": {"telemetry_rate_hz": 50.0},
     "daemon": {"rate_hz": 10.0, "engage_retry_s": 0.5},
+    "controller": {"limits": {"speed_min_m_s": 0.3}},  # the boat needs way on (config/boat.yaml)
 }
 
 
@@ -77,17 +79,23 @@ class Rig:
         target_uri = f"zenoh://tcp/127.0.0.1:{p_tgt}"
         c = str(self.cfg_path)
         self.children: list[Child] = []
-        self.target = self._start("target", cli("rmpf-sim", "target", "--config", c, "--target", target_uri))
-        self.daemon = self._start(
-            "daemon",
-            cli("rmpf-link", "run", "--config", c, "--mavlink", f"udpin:127.0.0.1:{p_mav}", "--target", target_uri,
-                "--log", str(self.log_dir), "--auto-engage"),
-        )  # fmt: skip
-        self.target.wait_line("READY", 30.0)
-        self.daemon.wait_line("READY", 30.0)
-        self.vehicle = self._start("vehicle", cli("rmpf-sim", "vehicle", "--config", c, "--mavlink", f"udpout:127.0.0.1:{p_mav}"))
-        self.vehicle.wait_line("READY", 30.0)
-        wait_until(lambda: engaged(self.log_dir / "flight.jsonl"), 40.0, "the daemon to engage")
+        try:
+            self.target = self._start("target", cli("rmpf-sim", "target", "--config", c, "--target", target_uri))
+            self.daemon = self._start(
+                "daemon",
+                cli("rmpf-link", "run", "--config", c, "--mavlink", f"udpin:127.0.0.1:{p_mav}", "--target", target_uri,
+                    "--log", str(self.log_dir), "--auto-engage"),
+            )  # fmt: skip
+            self.target.wait_line("READY", 30.0)
+            self.daemon.wait_line("READY", 30.0)
+            self.vehicle = self._start(
+                "vehicle", cli("rmpf-sim", "vehicle", "--config", c, "--mavlink", f"udpout:127.0.0.1:{p_mav}")
+            )
+            self.vehicle.wait_line("READY", 30.0)
+            wait_until(lambda: engaged(self.log_dir / "flight.jsonl"), 40.0, "the daemon to engage")
+        except BaseException:
+            stop_all(self.children)
+            raise
 
     def _start(self, name: str, argv: list[str]) -> Child:
         child = Child(name, argv, self.work)
@@ -118,7 +126,7 @@ def period_errors(ticks: list[dict[str, Any]], rate_hz: float, t_from: float, t_
     k = np.rint((t - t[0]) / period)
     late = t - k * period
     late = late - late.min()
-    skipped = int(np.sum(k[1:] - k[:-1] - 1))
+    skipped = int(np.sum(np.maximum(k[1:] - k[:-1] - 1, 0)))
     return {
         "ticks": int(t.size),
         "period_s": period,
@@ -196,7 +204,9 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
         children.append(vehicle)
         vehicle.wait_line("READY", 30.0)
         t_start = time.monotonic()
+        m0 = machine_busy_s()
         loop.run_until(lambda: time.monotonic() - t_start > window_s)
+        m1 = machine_busy_s()
         state = engine.guidance.state.value
     finally:
         for c in children:
@@ -224,6 +234,7 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
         "callback_to_engine_call_ms": summary(entered - arr, 1e3),
         "engine_on_target_bytes_ms": summary(done - entered, 1e3),
         "loop_ticks": loop.stats.ticks,
+        "machine_busy_cores_during_window": round((m1[0] - m0[0]) / (time.monotonic() - t_start), 3),
     }
 
 

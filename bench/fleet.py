@@ -13,6 +13,7 @@ ENGAGED ticks in the window (flight-log tick times), pooled; CPU: per daemon fro
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 import tempfile
 import time
@@ -120,7 +121,11 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
         stop_all(children)
     per_daemon = []
     pooled: list[float] = []
+    overruns = 0
     for log in logs:
+        summ = log.parent / "summary.json"
+        if summ.exists():
+            overruns += int(json.loads(summ.read_text()).get("loop", {}).get("overruns", 0))
         ticks = tick_records(log)
         per_daemon.append(period_errors(ticks, 10.0, t_from, t_to))
         t = np.array([r["t"] for r in ticks if r.get("state") == "ENGAGED" and t_from <= r["t"] <= t_to])
@@ -136,7 +141,9 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
         "daemon_rate_hz": 10.0,
         "pooled_abs_period_error_ms": summary(pooled, 1e3),
         "per_daemon_p99_abs_period_error_ms": [d.get("abs_period_error_ms", {}).get("p99") for d in per_daemon],
-        "skipped_deadlines_total": int(sum(d.get("skipped_deadlines", 0) for d in per_daemon)),
+        "skipped_deadlines_in_window": int(sum(d.get("skipped_deadlines", 0) for d in per_daemon)),
+        "loop_overruns_whole_run": overruns,
+        "machine_during_window": usage["_machine"],
         "daemon_cpu_percent": {"mean": round(float(np.mean(cpu)), 3), "max": round(float(np.max(cpu)), 3), "all": cpu},
         "daemon_rss_mb": {"mean": round(float(np.mean(rss)), 2), "max": round(float(np.max(rss)), 2)},
         "fleet_host": usage["fleet_host"],

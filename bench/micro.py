@@ -12,6 +12,7 @@ import math
 import os
 import time
 from dataclasses import replace
+from typing import Any, Callable
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -44,10 +45,11 @@ def _planar_inputs(rng: np.random.Generator) -> list[tuple[VehiclePose, TargetSt
     return out
 
 
-def _cycle(items: list) -> callable:
+def _cycle(items: list[Any]) -> Callable[[], Any]:
+    """A function returning the items in turn, forever."""
     it = iter(())
 
-    def nxt():
+    def nxt() -> Any:
         nonlocal it
         try:
             return next(it)
@@ -58,42 +60,48 @@ def _cycle(items: list) -> callable:
     return nxt
 
 
-def control_steps(n: int) -> tuple[dict, np.ndarray]:
+def _law_steps(law: str, inputs: list[tuple[VehiclePose, TargetState]], n: int) -> dict[str, np.ndarray]:
+    """Per-call times of the scalar core, the drop-in class and numpy ``mpf_step`` for one law."""
+    params = LawParams.from_config(replace(Config().controller, law=law))
+    path = Circle(20.0)
+    pl, ev = planar_law(params), path_evaluator(path)
+    scalars = [
+        (float(p.pos_ned_m[0]), float(p.pos_ned_m[1]), float(p.rot[0, 0]), float(p.rot[1, 0]),
+         float(t.pos_ned_m[0]), float(t.pos_ned_m[1]), float(t.rot[0, 0]), float(t.rot[1, 0]),
+         float(t.vel_ned_m_s[0]), float(t.vel_ned_m_s[1]), float(t.omega_rad_s))
+        for p, t in inputs
+    ]  # fmt: skip
+    nxt = _cycle(scalars)
+    state = [planar_step(pl, ev, FastState(0.0), *scalars[0], 0.0)[0]]
+
+    def core() -> None:
+        state[0] = planar_step(pl, ev, state[0], *nxt(), 0.1)[0]
+
+    fast_ctl, np_ctl = FastPlanarController(params, path), MPFController(params, path)
+    nxt_obj = _cycle(inputs)
+    fast_ctl.step(*inputs[0], 0.0)
+    np_ctl.step(*inputs[0], 0.0)
+    return {
+        "fast_core": time_calls_us(core, n),
+        "fast_dropin": time_calls_us(lambda: fast_ctl.step(*nxt_obj(), 0.1), n),
+        "numpy_mpf_step": time_calls_us(lambda: np_ctl.step(*nxt_obj(), 0.1), max(n // 4, 500)),
+    }
+
+
+def control_steps(n: int) -> tuple[dict[str, Any], np.ndarray]:
     """Per law: scalar core, drop-in class and numpy mpf_step; plus 3D mpf_step. Returns (detail, headline samples)."""
     rng = np.random.default_rng(0)
     inputs = _planar_inputs(rng)
-    base = Config().controller
-    path = Circle(20.0)
-    detail: dict = {}
+    detail: dict[str, Any] = {}
     headline = np.empty(0)
     for law in LAWS:
-        params = LawParams.from_config(replace(base, law=law))
-        pl, ev = planar_law(params), path_evaluator(path)
-        scalars = [
-            (float(p.pos_ned_m[0]), float(p.pos_ned_m[1]), float(p.rot[0, 0]), float(p.rot[1, 0]),
-             float(t.pos_ned_m[0]), float(t.pos_ned_m[1]), float(t.rot[0, 0]), float(t.rot[1, 0]),
-             float(t.vel_ned_m_s[0]), float(t.vel_ned_m_s[1]), float(t.omega_rad_s))
-            for p, t in inputs
-        ]  # fmt: skip
-        nxt = _cycle(scalars)
-        state = [planar_step(pl, ev, FastState(0.0), *scalars[0], 0.0)[0]]
-
-        def core() -> None:
-            state[0] = planar_step(pl, ev, state[0], *nxt(), 0.1)[0]
-
-        fast_ctl, np_ctl = FastPlanarController(params, path), MPFController(params, path)
-        nxt_obj = _cycle(inputs)
-        fast_ctl.step(*inputs[0], 0.0)
-        np_ctl.step(*inputs[0], 0.0)
-        core_us = time_calls_us(core, n)
-        detail[f"planar/{law}/fast_core"] = summary(core_us)
-        detail[f"planar/{law}/fast_dropin"] = summary(time_calls_us(lambda: fast_ctl.step(*nxt_obj(), 0.1), n))
-        detail[f"planar/{law}/numpy_mpf_step"] = summary(time_calls_us(lambda: np_ctl.step(*nxt_obj(), 0.1), max(n // 4, 500)))
+        samples = _law_steps(law, inputs, n)
+        for kind, us in samples.items():
+            detail[f"planar/{law}/{kind}"] = summary(us)
         if law == "fosm_do":
-            headline = core_us
-    cfg3 = replace(base, epsilon_m=(1.0, 0.0, 0.0), k_p=(0.2, 0.2, 0.2))
-    params3 = LawParams.from_config(cfg3)
-    ctl3 = MPFController(params3, Helix())
+            headline = samples["fast_core"]
+    cfg3 = replace(Config().controller, epsilon_m=(1.0, 0.0, 0.0), k_p=(0.2, 0.2, 0.2))
+    ctl3 = MPFController(LawParams.from_config(cfg3), Helix())
     inputs3 = [
         (
             VehiclePose(rng.normal(0, 20, 3), rot3_from_euler(*rng.uniform(-0.3, 0.3, 2), rng.uniform(-3, 3))),

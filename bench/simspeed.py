@@ -25,7 +25,10 @@ from sim.batch import run_batch
 from sim.lockstep import World
 from sim.scenario import Scenario, run as scalar_run
 
-NEAR = {"vehicle_sim": {"initial_pos_ned_m": [90.0, 0.0], "initial_heading_rad": -1.57}}
+NEAR = {
+    "vehicle_sim": {"initial_pos_ned_m": [90.0, 0.0], "initial_heading_rad": -1.57},
+    "controller": {"limits": {"speed_min_m_s": 0.3}},  # the boat needs way on (config/boat.yaml)
+}
 
 
 def _fast_engine(cfg: Config):

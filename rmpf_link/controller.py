@@ -256,3 +256,17 @@ class MPFController:
     def step(self, pose: VehiclePose, target: TargetState, dt: float) -> StepOutput:
         self.state, out = mpf_step(self.params, self.path, self.state, pose, target, dt)
         return out
+
+    def set_last_command(self, u_sent: Array) -> None:
+        """The command actually sent (after envelope and ramp): it drives the observers next tick."""
+        self.state = replace(self.state, last_u_cmd=u_sent)
+
+
+def make_controller(params: LawParams, path: Path, gamma0: float = 0.0) -> "MPFController":
+    """The scalar fast path (:mod:`rmpf_link.fast_planar`, equal to :func:`mpf_step` to 1e-12) for
+    planar laws, the general array implementation for 3D."""
+    if params.n == 2:
+        from rmpf_link.fast_planar import FastPlanarController
+
+        return FastPlanarController(params, path, gamma0)  # type: ignore[return-value]
+    return MPFController(params, path, gamma0)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from rmpf_link.config import Config, ControllerConfig, EstimatorConfig
-from rmpf_link.controller import LawParams, MPFController, VehiclePose
+from rmpf_link.controller import LawParams, VehiclePose, make_controller
 from rmpf_link.estimation import make_estimator
 from rmpf_link.estimation.types import TargetMeasurement
 from rmpf_link.geometry import rot2
@@ -89,7 +89,7 @@ def run(law: str, estimator: str, seed: int, sc: Scenario = Scenario()) -> RunRe
     target = ExactLoiter()
     path = Circle(20.0)
     params = LawParams.from_config(_controller_config(law, sc))
-    ctl = MPFController(params, path)
+    ctl = make_controller(params, path)
     est = make_estimator(replace(EstimatorConfig(), type=estimator))
     plant = PlanarParams(sc.tau_speed_s, sc.tau_yaw_rate_s, 0.0, 2.5, 0.6)
     inv_tv, inv_tr = 1.0 / plant.tau_speed_s, 1.0 / plant.tau_yaw_rate_s

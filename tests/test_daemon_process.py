@@ -11,7 +11,10 @@ from tests.procs import Proc, free_port, wait_for
 
 pytestmark = pytest.mark.subprocess
 
-NEAR = "vehicle_sim:\n  initial_pos_ned_m: [90.0, 0.0]\n  initial_heading_rad: -1.57\n"
+NEAR = (
+    "vehicle_sim:\n  initial_pos_ned_m: [90.0, 0.0]\n  initial_heading_rad: -1.57\n"
+    "controller:\n  limits:\n    speed_min_m_s: 0.3\n"  # a boat needs way on to turn (config/boat.yaml)
+)
 
 
 def status(log_dir):

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
-from rmpf_link.controller import LawParams, MPFController, StepOutput, VehiclePose
+from rmpf_link.controller import LawParams, StepOutput, VehiclePose, make_controller
 from rmpf_link.daemon.intake import IntakeParams, TargetIntake, Verdict
 from rmpf_link.daemon.states import STREAMING_STATES, Inputs, State, Transition, next_state
 from rmpf_link.estimation import make_estimator
@@ -56,7 +56,7 @@ class Guidance:
         self.n = cfg.controller.n
         self.params = LawParams.from_config(cfg.controller)
         self.path = path_from_config(cfg.path)
-        self.controller = MPFController(self.params, self.path)
+        self.controller = make_controller(self.params, self.path)
         self.estimator = make_estimator(cfg.estimator)
         tl = cfg.target_link
         self.intake = TargetIntake(
@@ -131,7 +131,7 @@ class Guidance:
         step = self.controller.step(vehicle.pose, target, dt if self._engaged_at != now_s else 0.0)
         command, override = self._standoff(step.u_cmd, vehicle.pose, est)
         command = self._ramp(now_s, command)
-        self.controller.state = replace(self.controller.state, last_u_cmd=command)  # observers see what is sent
+        self.controller.set_last_command(command)  # the observers see what is sent
         self.setpoints += 1
         self.last_error_m = step.e_norm_m
         self._errors.append((now_s, step.e_norm_m))

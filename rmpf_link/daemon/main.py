@@ -46,10 +46,21 @@ def _settings(args: argparse.Namespace) -> tuple[Config, bytes | None, bytes | N
         with_overrides["target_link"]["uri"] = args.target
     if args.auto_engage:
         with_overrides["daemon"]["auto_engage"] = True
-    cfg = config_from_dict(with_overrides, source=args.config or "<defaults + command line>")
-    target_key = load_key_file(cfg.target_link.hmac_key_file) if cfg.target_link.hmac_key_file else None
-    signing_key = load_key_file(cfg.autopilot_link.signing_key_file) if cfg.autopilot_link.signing_key_file else None
-    return cfg, target_key, signing_key
+    source = args.config or "<defaults + command line>"
+    cfg = config_from_dict(with_overrides, source=source)
+    return cfg, _key(source, "target_link.hmac_key_file", cfg.target_link.hmac_key_file), _key(
+        source, "autopilot_link.signing_key_file", cfg.autopilot_link.signing_key_file
+    )
+
+
+def _key(source: str, name: str, path: str | None) -> bytes | None:
+    """The key in ``path`` (None if unset); a bad key file names the config file and key (never the key)."""
+    if not path:
+        return None
+    try:
+        return load_key_file(path)
+    except KeyFileError as exc:
+        raise KeyFileError(f"{source}: {name}: {exc}") from None
 
 
 def run(args: argparse.Namespace) -> int:
@@ -83,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
             signing_key=signing_key,
             signing_unix_s=clock.wall(),
         )
-    except OSError as exc:
+    except (OSError, ValueError) as exc:  # pymavlink raises ValueError for a malformed connection string
         log.close()
         return _fail(f"--mavlink {cfg.autopilot_link.uri}: {exc}")
     try:

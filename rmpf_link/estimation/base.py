@@ -77,15 +77,21 @@ def leading_h(m: int, n: int) -> Array:
 
 
 def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
-    """Update with a measurement of the leading ``len(z)`` states (H = [I 0]), Joseph form."""
-    x_new, p_new, _, _ = kf_update_leading_innovation(x, P, z, R)
-    return x_new, p_new
+    """Update with a measurement of the leading ``len(z)`` states (H = [I 0]): filterpy's ``update`` (Joseph form)."""
+    x_new, p_new = fp_update(x, P, z, R, leading_h(z.shape[0], x.shape[0]))
+    return x_new, 0.5 * (p_new + p_new.T)
 
 
 def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tuple[Array, Array, Array, Array]:
-    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (filterpy's ``update``)."""
-    x_new, p_new, y, _k, s, _ll = fp_update(x, P, z, R, leading_h(z.shape[0], x.shape[0]), return_all=True)
-    return x_new, 0.5 * (p_new + p_new.T), y, np.linalg.inv(s)
+    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (for likelihoods).
+
+    (filterpy's ``return_all`` would also evaluate a log-likelihood through scipy.stats, ~100 us.)
+    """
+    m = z.shape[0]
+    y = z - x[:m]
+    s_inv = np.linalg.inv(P[:m, :m] + R)
+    x_new, p_new = kf_update_leading(x, P, z, R)
+    return x_new, p_new, y, s_inv
 
 
 def wrapped_heading_measurement(z_heading_rad: float, heading_hat_rad: float) -> float:

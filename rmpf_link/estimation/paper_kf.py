@@ -31,7 +31,6 @@ scored over t in [300, 900] s): velocity RMS 0.119 m/s, position 0.350 m; the ta
 from __future__ import annotations
 
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
 
 from rmpf_link.config.schema import EstimatorConfig
 from rmpf_link.estimation.base import (
@@ -53,9 +52,15 @@ class PaperCVModel(PlanarModel):
     """F, Q, H, R, P0 of Sec. IV-B as pure functions; ``(x, P)`` in, ``(x, P)`` out."""
 
     def __init__(self, cfg: EstimatorConfig) -> None:
-        self._var = (cfg.process_var_pos, cfg.process_var_pos, cfg.process_var_heading)
+        var = (cfg.process_var_pos, cfg.process_var_pos, cfg.process_var_heading)
+        self._q4 = np.zeros((_N, _N))  # coefficient of dt^4/4
+        self._q3 = np.zeros((_N, _N))  # coefficient of dt^3/2
+        self._q2 = np.zeros((_N, _N))  # coefficient of dt^2
         self._shift = np.zeros((_N, _N))  # F = I + dt * shift
-        for i, j in _RATE_OF:
+        for (i, j), v in zip(_RATE_OF, var):
+            self._q4[i, i] = v
+            self._q3[i, j] = self._q3[j, i] = v
+            self._q2[j, j] = v
             self._shift[i, j] = 1.0
         self.R = np.diag([cfg.meas_var_pos_m2, cfg.meas_var_pos_m2, cfg.meas_var_heading_rad2])
         self.P0 = np.diag(
@@ -72,12 +77,15 @@ class PaperCVModel(PlanarModel):
         self._cache_fq: tuple[Array, Array] = (np.eye(_N), np.zeros((_N, _N)))
 
     def transition(self, dt: float) -> tuple[Array, Array]:
-        """``(F(dt), Q(dt))`` with Q from filterpy's ``Q_discrete_white_noise`` per axis pair; cached for the last ``dt``."""
+        """``(F(dt), Q(dt))``; cached for the last ``dt``.
+
+        Q is filterpy's ``Q_discrete_white_noise(2, dt, var)`` per axis pair, written out as
+        ``var [[dt^4/4, dt^3/2], [dt^3/2, dt^2]]`` (calling it per tick costs ~100 us through
+        scipy's ``block_diag``; the tests check the two are equal).
+        """
         if dt != self._cache_dt:
             F = np.eye(_N) + dt * self._shift
-            Q = np.zeros((_N, _N))
-            for (i, j), var in zip(_RATE_OF, self._var):
-                Q[np.ix_((i, j), (i, j))] = Q_discrete_white_noise(2, dt, var)
+            Q = (0.25 * dt**4) * self._q4 + (0.5 * dt**3) * self._q3 + (dt * dt) * self._q2
             self._cache_dt, self._cache_fq = dt, (F, Q)
         return self._cache_fq
 

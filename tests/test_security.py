@@ -1,0 +1,458 @@
+"""Security: MAVLink 2 signing end to end (daemon <-> SITL), target HMAC, Zenoh TLS and access control.
+
+In lockstep (in-process, simulated clock) and over real sockets with ``rmpf-link run``,
+``rmpf-sim vehicle`` and ``rmpf-sim target`` configured from key files. Attacks: unsigned, wrong
+key and replayed MAVLink commands and telemetry; spoofed, tampered and replayed target samples,
+and a flood of forged ones while the vehicle follows the genuine target.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import socket
+import stat
+import struct
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from rmpf_link.codec.keys import key_from_passphrase, write_key_file
+from rmpf_link.codec.wire import TargetSample, decode_sample, encode_sample
+from rmpf_link.links.mavlink_transport import signing_timestamp
+from sim.lockstep import World
+from tests.procs import Proc, free_port, wait_for
+from tests.test_faults_target import BOAT, TRACK_ERR_M, config, run_ticks, sent_texts, world
+
+HOLD, GUIDED = 4, 15
+ARM = mav.MAV_CMD_COMPONENT_ARM_DISARM
+KEY = key_from_passphrase("correct horse battery staple")
+WRONG = key_from_passphrase("not the key")
+
+
+def codec(system: int, component: int, key: bytes | None = None, timestamp: int = 0) -> mav.MAVLink:
+    """An attacker's (or a replayer's) MAVLink 2 codec; signs with ``key`` if given."""
+    m = mav.MAVLink(None, srcSystem=system, srcComponent=component)
+    m.robust_parsing = True
+    if key is not None:
+        m.signing.secret_key, m.signing.sign_outgoing, m.signing.link_id, m.signing.timestamp = key, True, 0, timestamp
+    return m
+
+
+def frames_of(wiretap: list[tuple[str, bytes]], direction: str, kind: str, pred=lambda m: True) -> list[bytes]:
+    """Raw frames seen on the link in one direction whose message is ``kind`` and satisfies ``pred``."""
+    out = []
+    for d, raw in wiretap:
+        if d != direction:
+            continue
+        for m in codec(0, 0).parse_buffer(raw) or []:
+            if m.get_type() == kind and pred(m):
+                out.append(raw)
+    return out
+
+
+def is_signed(raw: bytes) -> bool:
+    return raw[0] == 0xFD and bool(raw[2] & mav.MAVLINK_IFLAG_SIGNED)
+
+
+# ============================================================================= MAVLink signing, lockstep
+
+
+@pytest.fixture
+def signed() -> World:
+    w = world(config(), signing_key=KEY)
+    w.wiretap = []
+    assert w.run_until(30.0, lambda w: w.state == "ENGAGED")
+    w.run_until(40.0)
+    return w
+
+
+def test_signed_link_flies_and_every_frame_is_signed(signed):
+    w = signed
+    assert w.wiretap and all(is_signed(raw) for _, raw in w.wiretap)
+    assert w.companion.rejected == 0 and w.autopilot_end.rejected == 0
+    assert w.vehicle.autopilot.signing_required and w.vehicle.autopilot.counters["setpoints_accepted"] > 300
+    rows = run_ticks(w, 100.0)
+    assert max(r.err_m for r in rows) < 6.0
+
+
+def test_unsigned_wrong_key_and_replayed_commands_are_rejected_and_counted(signed):
+    w = signed
+    link = w.autopilot_end  # the vehicle's MAVLink port (pymavlink's parser holding the key)
+    ts = link.mav.signing.timestamp
+    hold = mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, HOLD, 0, 0, 0, 0, 0)
+    disarm = mav.MAVLink_command_long_message(1, 1, ARM, 0, 0, 21196, 0, 0, 0, 0, 0)  # forced disarm
+    w.inject_to_vehicle(hold.pack(codec(255, 190)))  # unsigned
+    w.inject_to_vehicle(disarm.pack(codec(255, 190)))
+    w.inject_to_vehicle(hold.pack(codec(255, 190, WRONG, ts + 100)))  # wrong key
+    w.inject_to_vehicle(disarm.pack(codec(255, 190, WRONG, ts + 101)))
+    assert (link.rejected, link.mav.signing.badsig_count) == (4, 2)  # 2 unsigned, 2 bad signatures
+    assert w.vehicle.autopilot.mode_name == "GUIDED" and w.vehicle.truth().armed
+    # the pilot takes over and disarms; replaying the daemon's captured arm + GUIDED requests
+    # (signed with the right key) would put the boat back under the daemon's control
+    w.pilot_set_mode(HOLD)
+    w.pilot_arm(False)
+    w.run_until(w.t_s + 3.0)
+    captured = frames_of(w.wiretap, "to_vehicle", "COMMAND_LONG", lambda m: m.command in (ARM, mav.MAV_CMD_DO_SET_MODE))
+    setpoints = frames_of(w.wiretap, "to_vehicle", "SET_POSITION_TARGET_LOCAL_NED")[-5:]
+    assert captured and all(is_signed(raw) for raw in captured)
+    for raw in captured + setpoints:
+        w.inject_to_vehicle(raw)
+    assert link.rejected == 4 + len(captured) + len(setpoints)
+    assert link.mav.signing.badsig_count == 2 + len(captured) + len(setpoints)  # replays: old timestamps
+    w.run_until(w.t_s + 3.0)
+    assert w.vehicle.autopilot.mode_name == "HOLD" and not w.vehicle.truth().armed and w.state == "STANDBY"
+
+
+def test_forged_and_replayed_autopilot_messages_cannot_fool_the_daemon(signed):
+    w = signed
+    link = w.companion  # the daemon's MAVLink port
+    ts = link.mav.signing.timestamp
+    disarmed = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                             mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, mav.MAV_STATE_STANDBY, 3)
+    far = mav.MAVLink_local_position_ned_message(int(w.t_s * 1000), 900.0, 900.0, 0, 0, 0, 0)
+    n0 = w.setpoints_received
+    wrong = codec(1, 2, WRONG, ts)  # another component of the autopilot's system: the daemon reads its telemetry
+    for _ in range(20):  # for 2 s: forged "disarmed" heartbeats and a pose 1.3 km away
+        w.inject_to_daemon(disarmed.pack(codec(1, 1)))
+        w.inject_to_daemon(far.pack(wrong))
+        w.run_until(w.t_s + 0.1)
+    early = frames_of(w.wiretap, "to_daemon", "HEARTBEAT", lambda m: not m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert early  # captured before it was armed; replayed now
+    for raw in early:
+        w.inject_to_daemon(raw)
+    w.run_until(w.t_s + 1.0)
+    assert link.rejected == 40 + len(early) and link.mav.signing.badsig_count == 20 + len(early)
+    assert w.state == "ENGAGED" and w.setpoints_received - n0 >= 29
+    assert w.engine.client.view.armed and abs(w.engine.client.view.pos_ned_m[0]) < 200.0
+
+
+@pytest.mark.parametrize("daemon_key, vehicle_key", [(WRONG, KEY), (None, KEY)], ids=["wrong-key", "daemon-unsigned"])
+def test_key_mismatch_fails_safe(daemon_key, vehicle_key):
+    w = World(config(), record=True, signing_key=vehicle_key)
+    if daemon_key is None:
+        w.companion.mav.signing.secret_key, w.companion.mav.signing.sign_outgoing = None, False
+    else:
+        w.companion.setup_signing(daemon_key, w.clock.wall())
+    w.run_until(20.0)
+    assert not w.vehicle.truth().armed and w.setpoints_received == 0
+    assert w.autopilot_end.rejected > 0  # the vehicle drops everything the daemon sends
+    if daemon_key is not None:
+        assert w.state == "DISCONNECTED" and w.companion.rejected > 30  # and the daemon everything it hears
+        assert w.engine.engage_requests_sent == 0
+    else:  # an unsigned daemon hears the (signed) vehicle but cannot command it: it says so, retrying
+        assert w.state == "STANDBY" and w.engine.engage_requests_sent >= 5
+        assert sum(1 for _, x in w.log.events if x.startswith("auto-engage: requesting")) == w.engine.engage_requests_sent
+
+
+@pytest.mark.xfail(strict=True, reason="pymavlink 2.4.50 MAVLink.check_signature stores a stream's timestamp before "
+                   "verifying the signature (the C library verifies first): one wrong-key frame with a future "
+                   "timestamp and the autopilot's ids makes the daemon drop every genuine frame after it")
+def test_a_forged_frame_with_a_future_timestamp_cannot_deny_service(signed):
+    w = signed
+    poison = mav.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3).pack(codec(1, 1, WRONG, signing_timestamp(w.clock.wall()) + 10**9))
+    w.inject_to_daemon(poison)
+    w.run_until(w.t_s + 10.0)
+    assert w.state == "ENGAGED"  # today: DISCONNECTED (fail-safe: it stops streaming), a denial of service
+
+
+# ============================================================================= target HMAC, lockstep
+
+
+def genuine_like(w: World, seq: int, offset_m: tuple[float, float] = (0.0, 0.0), age_s: float = 0.0) -> TargetSample:
+    """A plausible sample: where the daemon believes the target is, displaced by ``offset_m``."""
+    est = w.engine.guidance.estimator.estimate(w.t_s)
+    pos = (float(est.pos_ned_m[0]) + offset_m[0], float(est.pos_ned_m[1]) + offset_m[1], 0.0)
+    return TargetSample(seq, w.clock.wall() - age_s, "ned", pos, float(est.heading_rad), None, None, w.cfg.target_sim.source_id)
+
+
+def test_spoofed_tampered_and_replayed_samples_are_rejected_and_counted():
+    w = world(config(), hmac_key=KEY)
+    w.run_until(40.0)
+    g = w.engine.guidance
+    assert g.intake.accepted == 41 and g.intake.rejected_total == 0
+    last = next(p for p, v in reversed(w.engine.payloads) if v.measurement is not None)
+    on = lambda data: w.engine.on_target_bytes(data, w.t_s, w.clock.wall_offset_s).reason  # noqa: E731
+    assert on(encode_sample(genuine_like(w, 10**6, (0.0, 8.0)))) == "bad_tag"  # spoofed: no tag
+    assert on(encode_sample(genuine_like(w, 10**6 + 1, (0.0, 8.0)), WRONG)) == "bad_tag"  # spoofed: wrong key
+    tampered = bytearray(last)
+    struct.pack_into("<d", tampered, 32, struct.unpack_from("<d", last, 32)[0] + 8.0)  # east += 8 m
+    assert on(bytes(tampered)) == "bad_tag"
+    assert on(last) == "duplicate"  # replayed at once
+    w.run_until(w.t_s + 1.5)
+    assert on(last) == "out_of_order"  # replayed after a newer genuine one
+    w.run_until(w.t_s + 2.0)
+    assert on(last) == "stale"  # replayed later
+    assert decode_sample(last, KEY).seq == 40
+    assert {k: v for k, v in g.intake.rejected.items() if v} == {"bad_tag": 3, "duplicate": 1, "out_of_order": 1, "stale": 1}
+    # what the ground station saw: the first rejections at once, the later ones in the next 10 s report
+    assert [x for _, _, x in sent_texts(w, 40.0)] == ["RMPF target rejected: bad_tag 3, duplicate 1"]
+
+
+@pytest.mark.parametrize("keyed", [True, False], ids=["with-hmac", "without-key"])
+def test_forged_flood_cannot_steer_the_vehicle_with_a_key(keyed):
+    """1 kHz of forged samples dragging the 'target' 25 m east of the true one for 60 s, with and
+    without the key (the attacker knows where the target is and moves the fake inside the gate)."""
+    key = KEY if keyed else None
+    w = world(config(), hmac_key=key)
+    w.run_until(40.0)
+    g = w.engine.guidance
+    genuine_before = g.intake.accepted
+    forged, seq, t0 = 0, 10**6, w.t_s
+    rows = []
+    t_end = w.t_s + 60.0
+    while w.t_s < t_end - 1e-9:
+        drag = min(25.0, 5.0 * (w.t_s - t0))  # 0.5 m more every 0.1 s: inside the plausibility gate
+        true = w.target.trajectory.at(w.t_s).pos_ned_m
+        for _ in range(10):
+            sample = TargetSample(seq, w.clock.wall(), "ned", (true[0], true[1] + drag, 0.0), 0.0, None, None, 1)
+            w.engine.on_target_bytes(encode_sample(sample, WRONG if keyed else None), w.t_s, w.clock.wall_offset_s)
+            forged, seq = forged + 1, seq + 1
+        n = len(w.log.ticks)
+        w.step()
+        if len(w.log.ticks) != n:
+            rows.append(w.true_mpf_error_m())
+    err = float(np.sqrt(np.mean(np.square(rows[-300:]))))
+    if keyed:
+        assert g.intake.rejected["bad_tag"] == forged == 60_000
+        assert g.intake.accepted - genuine_before == 60  # every genuine sample still got through
+        assert w.state == "ENGAGED" and err < TRACK_ERR_M  # following the genuine target
+        reports = [x for _, _, x in sent_texts(w, 40.0) if x.startswith("RMPF target rejected: bad_tag")]
+        assert len(reports) == 6
+    else:  # the contrast: an unauthenticated link lets a spoofer drag the vehicle off
+        assert err > 15.0
+    print(f"forged flood ({'HMAC' if keyed else 'no key'}): rms true error over the last 30 s {err:.1f} m")
+
+
+# ============================================================================= real sockets
+
+
+def tlog_frames(path: Path) -> list[bytes]:
+    """The raw packets of a telemetry.tlog (8-byte big-endian microseconds, then the packet)."""
+    data, out, i = path.read_bytes(), [], 0
+    while i + 8 < len(data):
+        i += 8
+        magic, n = data[i], data[i + 1]
+        size = n + 12 + (13 if data[i + 2] & 1 else 0) if magic == 0xFD else n + 8
+        out.append(data[i : i + size])
+        i += size
+    return out
+
+
+@pytest.mark.subprocess
+def test_signed_daemon_and_sitl_over_sockets_reject_forged_commands_and_samples(tmp_path):
+    mav_key_file, target_key_file = tmp_path / "mavlink.key", tmp_path / "target.key"
+    write_key_file(mav_key_file, "mavlink passphrase for the test")
+    target_key = write_key_file(target_key_file, "target passphrase for the test")
+    assert stat.S_IMODE(os.stat(mav_key_file).st_mode) == 0o600
+    data = {k: dict(v) for k, v in BOAT.items()}
+    data["vehicle_sim"].update(nav_ready_s=0.5, signing_key_file=str(mav_key_file))
+    data["autopilot_link"] = {"signing_key_file": str(mav_key_file)}
+    data["target_link"] = {"hmac_key_file": str(target_key_file)}
+    cfg = tmp_path / "signed.yaml"
+    cfg.write_text(json.dumps(data))
+    v_port, t_port = free_port(), free_port()
+    target_uri, log = f"udp://127.0.0.1:{t_port}", tmp_path / "log"
+    # the vehicle listens, so a third party can reach it (udpin also sends it everything the vehicle sends)
+    veh = Proc(["-m", "sim.cli", "vehicle", "--config", str(cfg), "--mavlink", f"udpin:127.0.0.1:{v_port}"])
+    procs = [veh]
+    try:
+        assert veh.wait_line("READY", 30.0), veh.err
+        daemon = Proc(["-m", "rmpf_link.cli", "run", "--config", str(cfg), "--mavlink", f"udpout:127.0.0.1:{v_port}",
+                       "--target", target_uri, "--log", str(log), "--auto-engage"])
+        procs.append(daemon)
+        assert daemon.wait_line("READY", 30.0), daemon.err
+        tgt = Proc(["-m", "sim.cli", "target", "--config", str(cfg), "--target", target_uri])
+        procs.append(tgt)
+        assert tgt.wait_line("READY", 30.0), tgt.err
+
+        def st() -> dict:
+            try:
+                return json.loads((log / "status.json").read_text())
+            except (OSError, ValueError):
+                return {}
+
+        assert wait_for(lambda: st().get("state") == "ENGAGED", 40.0), (st(), daemon.lines, daemon.err)
+        assert wait_for(lambda: (st().get("mpf_error_m") or 99.0) < 5.0, 30.0), st()
+
+        # ---- MAVLink attacks on the vehicle's port
+        now_ts = signing_timestamp(time.time())
+        hold = mav.MAVLink_command_long_message(1, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, HOLD, 0, 0, 0, 0, 0)
+        disarm = mav.MAVLink_command_long_message(1, 1, ARM, 0, 0, 21196, 0, 0, 0, 0, 0)
+        frames = [m.pack(codec(255, 190)) for m in (hold, disarm)] * 2
+        frames += [m.pack(codec(255, 190, WRONG, now_ts + i)) for i, m in enumerate((hold, disarm, hold, disarm))]
+        captured = [f for f in tlog_frames(log / "telemetry.tlog") if f[0] == 0xFD and f[5:7] == b"\x01\xbf"
+                    and int.from_bytes(f[7:10], "little") in (mav.MAVLINK_MSG_ID_COMMAND_LONG, 84)]
+        assert len(captured) > 10 and all(is_signed(f) for f in captured)
+        replayed = captured[:4] + captured[-4:]  # the daemon's own signed commands and setpoints, again
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as attacker:
+            for f in frames + replayed:
+                attacker.sendto(f, ("127.0.0.1", v_port))
+
+            # ---- a flood of forged target samples at the daemon's target port, ~1 kHz for 6 s
+            sent = 0
+            done = threading.Event()
+            states, errors = [], []
+            t_end = time.monotonic() + 6.0
+            seq = 10**6
+            while time.monotonic() < t_end:
+                s = TargetSample(seq, time.time(), "ned", (0.0, 40.0, 0.0), 0.0, None, None, 1)
+                batch = [encode_sample(s), encode_sample(s, WRONG)]
+                b = bytearray(batch[1])
+                b[20] ^= 1  # and a tampered copy of a tagged one
+                batch.append(bytes(b))
+                for _ in range(17):
+                    for x in batch:
+                        attacker.sendto(x, ("127.0.0.1", t_port))
+                        sent += 1
+                seq += 1
+                cur = st()
+                states.append(cur.get("state"))
+                errors.append(cur.get("mpf_error_m") or 0.0)
+                done.wait(0.05)
+        # the vehicle followed the genuine target all along, commanded by the daemon alone
+        assert set(states) == {"ENGAGED"}, states
+        assert max(errors) < 6.0, errors
+        assert wait_for(lambda: st().get("target_samples_rejected", 0) >= 0.5 * sent, 10.0), (st(), sent)
+    finally:
+        rc = procs[1].stop(signal.SIGTERM) if len(procs) > 1 else None
+        for p in procs[2:] + procs[:1]:
+            p.stop(signal.SIGINT)
+    assert rc == 0, daemon.err
+    summary = json.loads((log / "summary.json").read_text())
+    rej = summary["target_rejections"]
+    assert rej["bad_tag"] + summary["target_link"]["queue_dropped"] >= 0.95 * sent, (rej, summary["target_link"], sent)
+    assert summary["target_samples_accepted"] > 10 and set(k for k, n in rej.items() if n) <= {"bad_tag", "stale"}
+    assert summary["autopilot"]["frames_rejected_signature"] == 0  # nothing forged reached the daemon's port
+    assert wait_for(lambda: any("counters " in x for x in veh.err), 5.0), veh.err
+    counters = json.loads(next(x for x in veh.err if "counters " in x).split("counters ", 1)[1])
+    print(f"sockets: {sent} forged samples sent, rejections {rej}, link {summary['target_link']}, "
+          f"accepted {summary['target_samples_accepted']}; vehicle {counters}; max error seen {max(errors):.2f} m")
+    assert counters["rejected_unsigned"] >= 4 and counters["rejected_bad_signature"] >= 4 + len(replayed), counters
+    # key handling: no key or passphrase in any log, status, summary or output
+    secrets = [b"mavlink passphrase for the test", b"target passphrase for the test",
+               key_from_passphrase("mavlink passphrase for the test"), target_key]
+    secrets += [k.hex().encode() for k in secrets[2:]]
+    outputs = "\n".join(sum((p.lines + p.err for p in procs), [])).encode()
+    for blob in [outputs] + [f.read_bytes() for f in log.iterdir()]:
+        assert not any(s in blob for s in secrets)
+
+
+# ============================================================================= Zenoh TLS / access control
+
+
+@pytest.fixture(scope="module")
+def pki(tmp_path_factory) -> Path:
+    """A test CA, a server certificate (localhost, 127.0.0.1), a client one, and a rogue CA's client."""
+    if shutil.which("openssl") is None:
+        pytest.skip("the openssl CLI is needed to make test certificates")
+    d = tmp_path_factory.mktemp("pki")
+
+    def sh(*args: str) -> None:
+        subprocess.run(["openssl", *args], cwd=d, check=True, capture_output=True, timeout=30)
+
+    ec = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-nodes"]
+    (d / "server.cnf").write_text("basicConstraints=CA:FALSE\nsubjectAltName=DNS:localhost,IP:127.0.0.1\n"
+                                  "keyUsage=digitalSignature\nextendedKeyUsage=serverAuth,clientAuth\n")
+    (d / "client.cnf").write_text("basicConstraints=CA:FALSE\nkeyUsage=digitalSignature\nextendedKeyUsage=clientAuth\n")
+    for ca in ("ca", "rogue_ca"):
+        sh("req", "-x509", *ec, "-keyout", f"{ca}_key.pem", "-out", f"{ca}.pem", "-days", "2", "-subj", f"/CN={ca}")
+    for name, ca, cn, ext in (("server", "ca", "rmpf-target", "server.cnf"), ("client", "ca", "rmpf-daemon", "client.cnf"),
+                              ("rogue", "rogue_ca", "rmpf-daemon", "client.cnf")):
+        sh("req", *ec, "-keyout", f"{name}_key.pem", "-out", f"{name}.csr", "-subj", f"/CN={cn}")
+        sh("x509", "-req", "-in", f"{name}.csr", "-CA", f"{ca}.pem", "-CAkey", f"{ca}_key.pem", "-CAcreateserial",
+           "-out", f"{name}.pem", "-days", "2", "-extfile", ext)
+    return d
+
+
+def zenoh_exchange(pub_uri: str, sub_uri: str, wait_s: float) -> int:
+    """Publish through rmpf_link's target publisher until rmpf_link's subscriber gets a sample (or
+    ``wait_s`` passes); the number of samples received."""
+    from rmpf_link.links.target_pub import open_publisher
+    from rmpf_link.links.target_sub import DatumQueue, open_subscriber
+
+    pub = open_publisher(pub_uri)
+    q = DatumQueue(maxlen=100)
+    sub = open_subscriber(sub_uri, q)
+    got = threading.Event()
+    try:
+        deadline = time.monotonic() + wait_s
+        while time.monotonic() < deadline and not q.put_count:
+            pub.publish(b"sample")
+            got.wait(0.05)
+        return q.put_count
+    finally:
+        sub.close()
+        pub.close()
+
+
+def tls_locator(pki: Path, port: int, **cfg: str) -> str:
+    return f"zenoh://tls/localhost:{port}#" + ";".join(f"{k}={v}" for k, v in cfg.items())
+
+
+def test_zenoh_tls_target_link_through_the_uri(pki):
+    """TLS needs no code: Zenoh reads the certificate files from the locator's #config part."""
+    listen = {"listen_private_key_file": pki / "server_key.pem", "listen_certificate_file": pki / "server.pem"}
+    port = free_port(socket.SOCK_STREAM)
+    assert zenoh_exchange(tls_locator(pki, port, **listen), tls_locator(pki, port, root_ca_certificate_file=pki / "ca.pem"), 10.0)
+    port = free_port(socket.SOCK_STREAM)  # a daemon that trusts another CA: no session, nothing delivered
+    assert not zenoh_exchange(tls_locator(pki, port, **listen), tls_locator(pki, port, root_ca_certificate_file=pki / "rogue_ca.pem"), 2.0)
+    port = free_port(socket.SOCK_STREAM)  # plain TCP to the TLS listener
+    assert not zenoh_exchange(tls_locator(pki, port, **listen), f"zenoh://tcp/127.0.0.1:{port}", 2.0)
+
+
+def test_zenoh_mutual_tls_admits_only_certified_peers(pki):
+    listen = {"listen_private_key_file": pki / "server_key.pem", "listen_certificate_file": pki / "server.pem",
+              "root_ca_certificate_file": pki / "ca.pem", "enable_mtls": "true"}
+    client = {"root_ca_certificate_file": pki / "ca.pem", "enable_mtls": "true"}
+    port = free_port(socket.SOCK_STREAM)
+    assert zenoh_exchange(tls_locator(pki, port, **listen), tls_locator(
+        pki, port, **client, connect_private_key_file=pki / "client_key.pem", connect_certificate_file=pki / "client.pem"), 10.0)
+    port = free_port(socket.SOCK_STREAM)
+    assert not zenoh_exchange(tls_locator(pki, port, **listen), tls_locator(
+        pki, port, **client, connect_private_key_file=pki / "rogue_key.pem", connect_certificate_file=pki / "rogue.pem"), 2.0)
+
+
+@pytest.mark.parametrize("allowed_cn, delivered", [("rmpf-target", True), ("someone-else", False)])
+def test_zenoh_access_control_by_certificate_name(pki, allowed_cn, delivered):
+    """Zenoh's access_control (ingress put on the key expression only from a certificate's common name)
+    works from Python, but needs session config beyond the locator: rmpf_link's target link does not
+    expose it (see docs/robustness.md)."""
+    from rmpf_link.links import zenoh_config as zc
+
+    port = free_port(socket.SOCK_STREAM)
+    listen = (f"tls/localhost:{port}#listen_private_key_file={pki / 'server_key.pem'};"
+              f"listen_certificate_file={pki / 'server.pem'};root_ca_certificate_file={pki / 'ca.pem'};enable_mtls=true")
+    connect = (f"tls/localhost:{port}#root_ca_certificate_file={pki / 'ca.pem'};enable_mtls=true;"
+               f"connect_private_key_file={pki / 'client_key.pem'};connect_certificate_file={pki / 'client.pem'}")
+    daemon_cfg = zc.peer_connect(connect)
+    daemon_cfg["access_control"] = {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": [{"id": "target-pose", "messages": ["put", "declare_subscriber"], "flows": ["ingress", "egress"],
+                   "permission": "allow", "key_exprs": ["rmpf/target/pose"]}],
+        "subjects": [{"id": "target", "cert_common_names": [allowed_cn]}],
+        "policies": [{"rules": ["target-pose"], "subjects": ["target"]}],
+    }
+    source = zc.open_session(zc.peer_listen(listen))
+    daemon = zc.open_session(daemon_cfg)
+    got = threading.Event()
+    try:
+        daemon.declare_subscriber("rmpf/target/pose", lambda _s: got.set())
+        pub = source.declare_publisher("rmpf/target/pose")
+        deadline = time.monotonic() + (10.0 if delivered else 2.0)
+        while time.monotonic() < deadline and not got.is_set():
+            pub.put(b"sample")
+            got.wait(0.05)
+        assert got.is_set() == delivered
+    finally:
+        daemon.close()
+        source.close()
