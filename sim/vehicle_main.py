@@ -82,6 +82,8 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
     from pymavlink import mavutil
 
+    from rmpf_link.links.mavlink_transport import harden_signing
+
     try:
         conn = mavutil.mavlink_connection(
             uri, source_system=cfg.system_id, source_component=cfg.component_id, dialect="ardupilotmega"
@@ -92,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
         return _fail(f"--mavlink {uri!r}: {exc}")
     if key is not None:
         conn.setup_signing(key, sign_outgoing=True)
+        harden_signing(conn.mav)
     try:
         return _serve(cfg, conn, uri, truth_file)
     finally:

@@ -110,6 +110,7 @@ def test_sigkill_mid_mission_log_intact_restart_reengages_only_armed_guided(tmp_
         assert times == sorted(times)
         # flushed every 0.5 s: at most ~1 s of ticks lost (monotonic clocks are system-wide)
         assert t_kill - times[-1] < 1.5, (t_kill, times[-1], tail[:80])
+        print(f"SIGKILL: last logged tick {t_kill - times[-1]:.2f} s before the kill, torn tail {len(tail)} bytes")
         assert ticks[-1]["state"] == "ENGAGED" and ticks[-1]["mpf"]["u_sent"] is not None
 
         # ---- restart: the vehicle is still armed and in GUIDED, so it resumes without arming
@@ -141,7 +142,8 @@ def test_sigkill_mid_mission_log_intact_restart_reengages_only_armed_guided(tmp_
         summary = json.loads((log / "summary.json").read_text())
         assert summary["engage_requests_sent"] == 0 and summary["setpoints_sent"] == 0
         assert summary["final_state"] == "STANDBY"
-        assert summary["transitions"][-1] == {"from": "DISCONNECTED", "to": "STANDBY", "reason": "vehicle not in the guided mode"}
+        last = summary["transitions"][-1]
+        assert last == {"from": "DISCONNECTED", "to": "STANDBY", "reason": "vehicle not in the guided mode"}
     finally:
         for p in procs:
             p.stop(signal.SIGINT)

@@ -213,7 +213,9 @@ def test_delay_below_max_age_is_compensated(delay_s):
     assert g.intake.rejected_total == 0
     assert all(v.age_s == pytest.approx(delay_s, abs=0.011) for _, v in w.engine.verdicts)
     assert g.estimator.counters["fused_late"] >= g.intake.accepted - 1  # fused at their source time
-    assert rms([r.err_m for r in rows if r.t_s >= 60.0]) < 2.0
+    e = rms([r.err_m for r in rows if r.t_s >= 60.0])
+    print(f"delay {delay_s:g} s: rms true error {e:.2f} m")
+    assert e < 2.0
     assert_setpoints_within_limits(w)
 
 
@@ -281,7 +283,9 @@ def test_clock_skew_within_tolerance_is_absorbed_as_age(skew_s):
     assert g.intake.rejected_total == 0 and g.intake.accepted >= 118
     assert all(v.age_s == pytest.approx(-skew_s, abs=0.011) for _, v in w.engine.verdicts)
     # a target clock behind by 1.5 s reads as 1.5 s of latency: the estimate leads by ~1.5 m at 1 m/s
-    assert rms([r.err_m for r in rows if r.t_s >= 60.0]) < 1.0 + abs(min(skew_s, 0.0)) * 1.2
+    e = rms([r.err_m for r in rows if r.t_s >= 60.0])
+    print(f"clock skew {skew_s:+g} s: rms true error {e:.2f} m")
+    assert e < 1.0 + abs(min(skew_s, 0.0)) * 1.2
 
 
 @pytest.mark.parametrize("skew_s, reason, detail", [(1.0, "future", "1.00 s in the future (clock skew?)"),

@@ -121,8 +121,8 @@ def target_inputs(rng: random.Random, n: int):
             p = rng.choice([1e7, -1e7, 9.99e6, 1e-300, 0.0])
             s = TargetSample(s.seq, s.t_unix_s, "ned", (p, -p, p), s.heading_rad, s.vel_ned_m_s, None, s.source_id)
         elif kind == 1:  # WGS84, poles and antimeridian
-            s = TargetSample(s.seq, s.t_unix_s, "wgs84", (rng.choice([90.0, -90.0, 41.185]), rng.choice([180.0, -180.0, -8.704]),
-                             rng.uniform(-1e5, 1e5)), s.heading_rad, None, None, s.source_id)
+            lat_lon_alt = (rng.choice([90.0, -90.0, 41.185]), rng.choice([180.0, -180.0, -8.704]), rng.uniform(-1e5, 1e5))
+            s = TargetSample(s.seq, s.t_unix_s, "wgs84", lat_lon_alt, s.heading_rad, None, None, s.source_id)
         elif kind == 2:  # sequence numbers at the wrap
             s = TargetSample(rng.choice([0, 1, 2**32 - 1]), s.t_unix_s, s.frame, s.pos, s.heading_rad, s.vel_ned_m_s,
                              None, s.source_id)
@@ -132,16 +132,19 @@ def target_inputs(rng: random.Random, n: int):
             s = TargetSample(s.seq, s.t_unix_s, s.frame, s.pos, s.heading_rad, s.vel_ned_m_s, cov, s.source_id)
         return encode_sample(s)
 
+    def feed(make):
+        return lambda w: w.engine.on_target_bytes(make(w), w.t_s, w.clock.wall_offset_s)
+
     for i in range(n):
         r = i % 10
         if r < 6:
-            yield lambda w: w.engine.on_target_bytes(mutate(rng, encode_sample(fresh(w))), w.t_s, w.clock.wall_offset_s)
+            yield feed(lambda w: mutate(rng, encode_sample(fresh(w))))
         elif r < 8:
-            yield lambda w: w.engine.on_target_bytes(adversarial(w), w.t_s, w.clock.wall_offset_s)
+            yield feed(adversarial)
         elif r < 9:
-            yield lambda w: w.engine.on_target_bytes(mutate(rng, encode_sample(random_sample(rng))), w.t_s, w.clock.wall_offset_s)
+            yield feed(lambda w: mutate(rng, encode_sample(random_sample(rng))))
         else:
-            yield lambda w: w.engine.on_target_bytes(rng.randbytes(rng.randrange(200)), w.t_s, w.clock.wall_offset_s)
+            yield feed(lambda w: rng.randbytes(rng.randrange(200)))
 
 
 @pytest.mark.slow

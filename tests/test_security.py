@@ -9,7 +9,6 @@ and a flood of forged ones while the vehicle follows the genuine target.
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import signal
@@ -32,7 +31,7 @@ from sim.lockstep import World
 from tests.procs import Proc, free_port, wait_for
 from tests.test_faults_target import BOAT, TRACK_ERR_M, config, run_ticks, sent_texts, world
 
-HOLD, GUIDED = 4, 15
+HOLD = 4
 ARM = mav.MAV_CMD_COMPONENT_ARM_DISARM
 KEY = key_from_passphrase("correct horse battery staple")
 WRONG = key_from_passphrase("not the key")
@@ -153,15 +152,15 @@ def test_key_mismatch_fails_safe(daemon_key, vehicle_key):
         assert sum(1 for _, x in w.log.events if x.startswith("auto-engage: requesting")) == w.engine.engage_requests_sent
 
 
-@pytest.mark.xfail(strict=True, reason="pymavlink 2.4.50 MAVLink.check_signature stores a stream's timestamp before "
-                   "verifying the signature (the C library verifies first): one wrong-key frame with a future "
-                   "timestamp and the autopilot's ids makes the daemon drop every genuine frame after it")
 def test_a_forged_frame_with_a_future_timestamp_cannot_deny_service(signed):
+    """pymavlink 2.4.50 stores a stream's timestamp before verifying the signature; our links verify first
+    (``mavlink_transport.harden_signing``), so a wrong-key frame with a future timestamp changes nothing."""
     w = signed
-    poison = mav.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3).pack(codec(1, 1, WRONG, signing_timestamp(w.clock.wall()) + 10**9))
+    future = signing_timestamp(w.clock.wall()) + 10**9  # ~3 hours ahead
+    poison = mav.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3).pack(codec(1, 1, WRONG, future))
     w.inject_to_daemon(poison)
     w.run_until(w.t_s + 10.0)
-    assert w.state == "ENGAGED"  # today: DISCONNECTED (fail-safe: it stops streaming), a denial of service
+    assert w.state == "ENGAGED"  # without the fix: DISCONNECTED, a denial of service
 
 
 # ============================================================================= target HMAC, lockstep
@@ -171,7 +170,8 @@ def genuine_like(w: World, seq: int, offset_m: tuple[float, float] = (0.0, 0.0),
     """A plausible sample: where the daemon believes the target is, displaced by ``offset_m``."""
     est = w.engine.guidance.estimator.estimate(w.t_s)
     pos = (float(est.pos_ned_m[0]) + offset_m[0], float(est.pos_ned_m[1]) + offset_m[1], 0.0)
-    return TargetSample(seq, w.clock.wall() - age_s, "ned", pos, float(est.heading_rad), None, None, w.cfg.target_sim.source_id)
+    source = w.cfg.target_sim.source_id
+    return TargetSample(seq, w.clock.wall() - age_s, "ned", pos, float(est.heading_rad), None, None, source)
 
 
 def test_spoofed_tampered_and_replayed_samples_are_rejected_and_counted():
@@ -402,9 +402,11 @@ def test_zenoh_tls_target_link_through_the_uri(pki):
     """TLS needs no code: Zenoh reads the certificate files from the locator's #config part."""
     listen = {"listen_private_key_file": pki / "server_key.pem", "listen_certificate_file": pki / "server.pem"}
     port = free_port(socket.SOCK_STREAM)
-    assert zenoh_exchange(tls_locator(pki, port, **listen), tls_locator(pki, port, root_ca_certificate_file=pki / "ca.pem"), 10.0)
+    trust = tls_locator(pki, port, root_ca_certificate_file=pki / "ca.pem")
+    assert zenoh_exchange(tls_locator(pki, port, **listen), trust, 10.0)
     port = free_port(socket.SOCK_STREAM)  # a daemon that trusts another CA: no session, nothing delivered
-    assert not zenoh_exchange(tls_locator(pki, port, **listen), tls_locator(pki, port, root_ca_certificate_file=pki / "rogue_ca.pem"), 2.0)
+    other = tls_locator(pki, port, root_ca_certificate_file=pki / "rogue_ca.pem")
+    assert not zenoh_exchange(tls_locator(pki, port, **listen), other, 2.0)
     port = free_port(socket.SOCK_STREAM)  # plain TCP to the TLS listener
     assert not zenoh_exchange(tls_locator(pki, port, **listen), f"zenoh://tcp/127.0.0.1:{port}", 2.0)
 
@@ -413,12 +415,11 @@ def test_zenoh_mutual_tls_admits_only_certified_peers(pki):
     listen = {"listen_private_key_file": pki / "server_key.pem", "listen_certificate_file": pki / "server.pem",
               "root_ca_certificate_file": pki / "ca.pem", "enable_mtls": "true"}
     client = {"root_ca_certificate_file": pki / "ca.pem", "enable_mtls": "true"}
-    port = free_port(socket.SOCK_STREAM)
-    assert zenoh_exchange(tls_locator(pki, port, **listen), tls_locator(
-        pki, port, **client, connect_private_key_file=pki / "client_key.pem", connect_certificate_file=pki / "client.pem"), 10.0)
-    port = free_port(socket.SOCK_STREAM)
-    assert not zenoh_exchange(tls_locator(pki, port, **listen), tls_locator(
-        pki, port, **client, connect_private_key_file=pki / "rogue_key.pem", connect_certificate_file=pki / "rogue.pem"), 2.0)
+    for name, delivered in (("client", True), ("rogue", False)):
+        port = free_port(socket.SOCK_STREAM)
+        connect = tls_locator(pki, port, **client, connect_private_key_file=pki / f"{name}_key.pem",
+                              connect_certificate_file=pki / f"{name}.pem")
+        assert bool(zenoh_exchange(tls_locator(pki, port, **listen), connect, 10.0 if delivered else 2.0)) == delivered
 
 
 @pytest.mark.parametrize("allowed_cn, delivered", [("rmpf-target", True), ("someone-else", False)])

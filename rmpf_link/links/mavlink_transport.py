@@ -13,6 +13,9 @@ import os
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink.mavutil: speak MAVLink 2 from the first frame
 os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
 
+import hashlib  # noqa: E402
+import hmac  # noqa: E402
+import types  # noqa: E402
 from collections import deque  # noqa: E402
 from typing import Protocol  # noqa: E402
 
@@ -32,6 +35,35 @@ class MavlinkTransport(Protocol):
     def fileno(self) -> int: ...
 
     def close(self) -> None: ...
+
+
+def _check_signature_first(self: mav.MAVLink, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+    """MAVLink 2 signature check that verifies the HMAC *before* it trusts the frame's timestamp.
+
+    pymavlink 2.4.50's ``check_signature`` stores a stream's timestamp before checking the
+    signature, so one forged frame with a future timestamp and the autopilot's ids makes every
+    genuine frame after it "old" (a denial of service); the MAVLink C library verifies first.
+    Otherwise the same rules: per (link id, system, component) stream the timestamp must grow; a
+    new stream may be at most one minute behind our own clock.
+    """
+    key = self.signing.secret_key
+    digest = hashlib.sha256(bytes(key) + bytes(msgbuf[:-6])).digest()[:6]
+    if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
+        return False
+    tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+    timestamp = tlow + (thigh << 32)
+    stream = (msgbuf[-13], src_system, src_component)
+    last = self.signing.stream_timestamps.get(stream)
+    if (last is not None and timestamp <= last) or (last is None and timestamp + 6_000_000 < self.signing.timestamp):
+        return False
+    self.signing.stream_timestamps[stream] = timestamp
+    self.signing.timestamp = max(self.signing.timestamp, timestamp)
+    return True
+
+
+def harden_signing(codec: mav.MAVLink) -> None:
+    """Make a pymavlink codec check signatures before timestamps (see :func:`_check_signature_first`)."""
+    codec.check_signature = types.MethodType(_check_signature_first, codec)  # type: ignore[method-assign]
 
 
 def signing_timestamp(unix_s: float) -> int:
@@ -63,6 +95,7 @@ class PymavlinkTransport:
                 allow_unsigned_callback=(lambda _m, _id: True) if accept_unsigned else None,
                 initial_timestamp=None if signing_unix_s is None else signing_timestamp(signing_unix_s),
             )
+            harden_signing(self.conn.mav)
 
     def send(self, msg: mav.MAVLink_message) -> bytes:
         self.conn.mav.send(msg)
@@ -120,6 +153,7 @@ class LoopbackEnd:
         s.secret_key, s.sign_outgoing, s.link_id = key, True, 0
         s.timestamp = signing_timestamp(unix_s)
         s.allow_unsigned_callback = (lambda _m, _id: True) if accept_unsigned else None
+        harden_signing(self.mav)
 
     def send(self, msg: mav.MAVLink_message) -> bytes:
         self.mav.send(msg)
