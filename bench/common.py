@@ -18,6 +18,8 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 import yaml
 
+from rmpf_link.links import ports
+
 PYTHON = sys.executable
 VENV_BIN = Path(sys.executable).parent
 CLK_TCK = os.sysconf("SC_CLK_TCK")
@@ -83,10 +85,8 @@ def time_batch_us(fn: Callable[[], Any], n: int, repeat: int = 5) -> float:
 
 
 def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    """A port the OS just handed out on 127.0.0.1 (TCP by default; SOCK_DGRAM for UDP)."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+    """A free port on 127.0.0.1 (TCP by default here; SOCK_DGRAM for UDP)."""
+    return ports.free_port(kind)
 
 
 def free_ports(n: int, kind: int = socket.SOCK_STREAM) -> list[int]:

@@ -1,4 +1,4 @@
-"""``rmpf-link``: the guidance service.
+"""rmpf-link: the guidance service.
 
 Subcommands live in their own modules with ``add_arguments(parser)`` and ``run(args) -> int``.
 Exit codes: 0 ok, 1 failure of the job itself, 2 bad usage or bad config.
@@ -7,8 +7,10 @@ Exit codes: 0 ok, 1 failure of the job itself, 2 bad usage or bad config.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
+
+from rmpf_link import cliutil
+from rmpf_link.cliutil import dispatch
 
 SUBCOMMANDS = {
     "check-config": ("rmpf_link.cli_check_config", "validate a configuration file"),
@@ -21,25 +23,11 @@ SUBCOMMANDS = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="rmpf-link", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    for name, (module, help_text) in SUBCOMMANDS.items():
-        try:
-            mod = importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name is None or not module.startswith(exc.name):
-                raise
-            continue  # not built yet
-        p = sub.add_parser(name, help=help_text, description=help_text)
-        mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
-    return parser
+    return cliutil.build_parser("rmpf-link", __doc__.splitlines()[0], SUBCOMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)  # exits 2 on bad usage
-    return int(args._run(args))
+    return dispatch(build_parser(), argv)
 
 
 if __name__ == "__main__":

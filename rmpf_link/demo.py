@@ -31,6 +31,7 @@ import yaml
 
 from rmpf_link.config import Config, ConfigError, config_from_dict, load_config, to_dict
 from rmpf_link.daemon.flightlog import read_flight_log
+from rmpf_link.links.ports import free_port
 from rmpf_link.paths import path_from_config
 from rmpf_link.scoring import summarise, true_mpf_errors
 
@@ -38,7 +39,6 @@ from rmpf_link.scoring import summarise, true_mpf_errors
 # config/boat.yaml): a rudder-steered boat cannot turn without way on.
 DEMO_OVERRIDES = {"controller": {"limits": {"speed_min_m_s": 0.3}}}
 PROGRESS_PERIOD_S = 5.0
-FORBIDDEN_PORTS = {14550, 5760, 5762, 7447}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -47,15 +47,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--via-router", action="store_true", help="run through `rmpf-link router` (Zenoh client mode)")
     p.add_argument("--config", help="configuration (default: the defaults for a boat, as config/boat.yaml)")
-
-
-def free_port(kind: int) -> int:
-    while True:
-        with socket.socket(socket.AF_INET, kind) as s:
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
-        if port not in FORBIDDEN_PORTS:
-            return port
 
 
 class Child:

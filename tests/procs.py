@@ -7,24 +7,15 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
 from pathlib import Path
 
+from rmpf_link.links.ports import free_port, free_tcp_port
+
 ROOT = Path(__file__).resolve().parents[1]
-FORBIDDEN_PORTS = {14550, 5760, 5762, 7447}
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    """A port the OS hands out on 127.0.0.1 (bind port 0), never one of the well-known ones."""
-    while True:
-        with socket.socket(socket.AF_INET, kind) as s:
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
-        if port not in FORBIDDEN_PORTS:
-            return port
+__all__ = ["Proc", "ROOT", "free_port", "free_tcp_port", "wait_for"]
 
 
 class Proc:

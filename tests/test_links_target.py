@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 
@@ -15,6 +14,7 @@ from rmpf_link.config import ConfigError, config_from_dict
 from rmpf_link.geodesy import GeoOrigin, ned_to_wgs84, wgs84_to_ned
 from rmpf_link.links import zenoh_config
 from rmpf_link.links.loopback import LoopbackBus
+from rmpf_link.links.ports import free_tcp_port
 from rmpf_link.links.target_pub import MavlinkTargetEncoder, UdpPublisher, ZenohPublisher, open_publisher
 from rmpf_link.links.target_sub import (
     EST_ATT_RATES,
@@ -32,12 +32,6 @@ from rmpf_link.links.target_uri import ALLOWED_FORMS, TargetUriError, parse_targ
 DEADLINE_S = 5.0
 KEY = bytes(range(32))
 ORIGIN = GeoOrigin(41.1850, -8.7040, 0.0)
-
-
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def sample(seq: int = 7) -> TargetSample:

@@ -12,7 +12,6 @@ import math
 import os
 import queue
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -30,18 +29,13 @@ from rmpf_link.geodesy import GeoOrigin, wgs84_to_ned
 from rmpf_link.geometry import wrap_angle_rad
 from rmpf_link.links import zenoh_config
 from rmpf_link.links.loopback import LoopbackBus
+from rmpf_link.links.ports import free_tcp_port
 from rmpf_link.links.target_sub import DatumQueue, TargetDatum, UdpSubscriber, open_subscriber
 from sim.target import TargetSimulator, encoder_from_config, wire_encoder
 
 ROOT = Path(__file__).resolve().parents[1]
 DEADLINE_S = 10.0
 ORIGIN = GeoOrigin(41.1850, -8.7040, 0.0)
-
-
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Sim:

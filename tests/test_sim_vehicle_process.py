@@ -15,6 +15,8 @@ from typing import Any, Iterator
 
 import pytest
 
+from rmpf_link.links.ports import free_port
+
 os.environ["MAVLINK20"] = "1"  # before mavutil: speak MAVLink 2
 from pymavlink import mavutil  # noqa: E402
 
@@ -23,12 +25,6 @@ MASK_VEL_YAW_RATE = 1479
 GUIDED = 15
 
 pytestmark = pytest.mark.subprocess
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def write_config(tmp_path: Path, **vehicle_sim: Any) -> Path:
