@@ -3,10 +3,10 @@
 * Lockstep: :class:`sim.lockstep.World` (SITL vehicle at 100 Hz, target simulator, the daemon's
   engine at 10 Hz, MAVLink 2 packed and parsed for real over the in-memory loopback), the
   vehicle starting near the target; simulated seconds per wall second over a window after
-  engagement. Beside it: the same world with :class:`rmpf_link.fast_planar.FastPlanarController`
-  swapped into the engine (what wiring the fast path in buys), the scalar paper scenario
-  (``sim.scenario.run``: no codec, no daemon shell) and the floors set by the MAVLink codec and
-  the plant alone (their per-call costs times their counts per simulated second).
+  engagement. Beside it: the SITL vehicle and the target simulator alone (issue 3's figure: the
+  vehicle in GUIDED taking a 10 Hz setpoint as message objects, no daemon, no codec), the scalar
+  paper scenario (``sim.scenario.run``: no codec, no daemon shell) and the floor set by the
+  MAVLink codec (its per-call cost times the messages per simulated second).
 * Monte Carlo: 100 runs (seeds 0..99) of the 900 s paper scenario with FOSM-DO and the paper
   filter through :func:`sim.batch.run_batch` (vectorised across runs, both cores); baseline: one
   scalar ``sim.scenario.run`` timed here, extrapolated to 100 runs on 2 processes.
@@ -19,8 +19,7 @@ import time
 from typing import Any
 
 from bench.common import Figures
-from rmpf_link.config import Config, config_from_dict
-from rmpf_link.fast_planar import FastPlanarController
+from rmpf_link.config import config_from_dict
 from sim.batch import run_batch
 from sim.lockstep import World
 from sim.scenario import Scenario, run as scalar_run
@@ -31,18 +30,45 @@ NEAR = {
 }
 
 
-def _fast_engine(cfg: Config):
-    from rmpf_link.daemon.engine import DaemonEngine
+def _from_companion(msg: Any) -> Any:
+    from pymavlink.dialects.v20 import ardupilotmega as mav
 
-    engine = DaemonEngine(cfg, auto_engage=True)
-    g = engine.guidance
-    g.controller = FastPlanarController(g.params, g.path)
-    return engine
+    msg._header = mav.MAVLink_header(msg.id, srcSystem=1, srcComponent=191)
+    return msg
 
 
-def lockstep(sim_s: float, fast: bool) -> dict[str, Any]:
+def vehicle_and_target(sim_s: float) -> dict[str, Any]:
+    """One SITL vehicle with its target in lockstep (no daemon): simulated seconds per wall second."""
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    from sim.target import TargetSimulator, encoder_from_config
+    from sim.vehicle import Vehicle
+
     cfg = config_from_dict(NEAR, source="bench")
-    world = World(cfg, engine_factory=_fast_engine if fast else None)
+    vehicle = Vehicle(cfg.vehicle_sim)
+    target = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, False, None))
+    vehicle.advance(cfg.vehicle_sim.nav_ready_s + 1.0)
+    vehicle.handle(_from_companion(mav.MAVLink_command_long_message(1, 1, 400, 0, 1, 21196, 0, 0, 0, 0, 0)))
+    vehicle.handle(_from_companion(mav.MAVLink_command_long_message(1, 1, 176, 0, 1, 15, 0, 0, 0, 0, 0)))
+    setpoint = _from_companion(
+        mav.MAVLink_set_position_target_local_ned_message(0, 1, 1, 8, 1479, 0, 0, 0, 1.5, 0, 0, 0, 0, 0, 0, 0.05)
+    )
+    t = vehicle.t_s
+    t_end = t + sim_s
+    t0 = time.perf_counter()
+    while t < t_end:
+        t += 0.1
+        vehicle.handle(setpoint, t)
+        vehicle.advance(t)
+        target.advance(t, 1.8e9 + t)
+    wall = time.perf_counter() - t0
+    return {"simulated_s": sim_s, "wall_s": round(wall, 4), "realtime_factor": round(sim_s / wall, 1),
+            "mode": vehicle.autopilot.mode_name}
+
+
+def lockstep(sim_s: float) -> dict[str, Any]:
+    cfg = config_from_dict(NEAR, source="bench")
+    world = World(cfg)
     world.run_until(20.0)  # engaged by then (nav ready, auto-engage)
     state0 = world.state
     sent0 = world.setpoints_received
@@ -107,8 +133,8 @@ def monte_carlo(quick: bool) -> dict[str, Any]:
 
 def run(quick: bool, codec_us: float | None = None) -> Figures:
     sim_s = 20.0 if quick else 300.0
-    ls = lockstep(sim_s, fast=False)
-    ls_fast = lockstep(sim_s, fast=True)
+    ls = lockstep(sim_s)
+    vt = vehicle_and_target(sim_s)
     msgs = _messages_per_sim_s(5.0 if quick else 60.0)
     mc = monte_carlo(quick)
     scen_rtf = mc["duration_s"] / mc["baseline_scalar_one_run_s"]
@@ -116,7 +142,7 @@ def run(quick: bool, codec_us: float | None = None) -> Figures:
     detail: dict[str, Any] = {
         "lockstep_detail": {
             "as_is": ls,
-            "with_fast_planar_controller": ls_fast,
+            "vehicle_and_target_only": vt,
             "baseline_scalar_paper_scenario_realtime_factor": round(scen_rtf, 1),
             "mavlink_messages_per_sim_s": round(msgs, 2),
         },
