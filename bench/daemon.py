@@ -57,7 +57,7 @@ BASE_CONFIG: dict[str, Any] = {
     },
     "autopilot_link": {"telemetry_rate_hz": 50.0},
     "daemon": {"rate_hz": 10.0, "engage_retry_s": 0.5},
-    "controller": {"limits": {"speed_min_m_s": 0.3}},  # the boat needs way on (config/boat.yaml)
+    "controller": {"limits": {"speed_min_m_s": 0.6}},  # the boat needs way on (config/boat.yaml)
 }
 
 

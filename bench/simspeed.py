@@ -26,7 +26,7 @@ from sim.scenario import Scenario, run as scalar_run
 
 NEAR = {
     "vehicle_sim": {"initial_pos_ned_m": [90.0, 0.0], "initial_heading_rad": -1.57},
-    "controller": {"limits": {"speed_min_m_s": 0.3}},  # the boat needs way on (config/boat.yaml)
+    "controller": {"limits": {"speed_min_m_s": 0.6}},  # the boat needs way on (config/boat.yaml)
 }
 
 

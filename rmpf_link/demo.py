@@ -37,7 +37,7 @@ from rmpf_link.scoring import summarise, true_mpf_errors
 
 # The demo's configuration: the defaults plus a minimum forward speed for the boat plant (as
 # config/boat.yaml): a rudder-steered boat cannot turn without way on.
-DEMO_OVERRIDES = {"controller": {"limits": {"speed_min_m_s": 0.3}}}
+DEMO_OVERRIDES = {"controller": {"limits": {"speed_min_m_s": 0.6}}}
 PROGRESS_PERIOD_S = 5.0
 
 

@@ -13,7 +13,7 @@ from sim.lockstep import World
 
 NEAR_PATH = {  # the SITL boat near the path, with the boat's minimum speed (config/boat.yaml)
     "vehicle_sim": {"initial_pos_ned_m": [90.0, 0.0], "initial_heading_rad": -1.57},
-    "controller": {"limits": {"speed_min_m_s": 0.3}},
+    "controller": {"limits": {"speed_min_m_s": 0.6}},
 }
 HOLD, GUIDED = 4, 15
 

@@ -13,7 +13,7 @@ pytestmark = pytest.mark.subprocess
 
 NEAR = (
     "vehicle_sim:\n  initial_pos_ned_m: [90.0, 0.0]\n  initial_heading_rad: -1.57\n"
-    "controller:\n  limits:\n    speed_min_m_s: 0.3\n"  # a boat needs way on to turn (config/boat.yaml)
+    "controller:\n  limits:\n    speed_min_m_s: 0.6\n"  # a boat needs way on to turn (config/boat.yaml)
 )
 
 

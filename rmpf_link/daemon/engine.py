@@ -167,7 +167,7 @@ class DaemonEngine:
             ):
                 lines.append(
                     "warning: a rudder-steered boat/rover cannot turn without way on and "
-                    "controller.limits.speed_min_m_s is 0: set it (e.g. 0.3 m/s, see config/boat.yaml)"
+                    "controller.limits.speed_min_m_s is 0: set it (e.g. 0.6 m/s, see config/boat.yaml)"
                 )
             if self._engage_allowed and vehicle.armed and not vehicle.guided:
                 self._engage_allowed = False
