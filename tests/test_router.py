@@ -163,6 +163,6 @@ def test_a_locator_that_cannot_be_listened_on_exits_2(capsys):
     assert "cannot listen" in err.err and "READY" not in err.out
 
 
-@pytest.mark.parametrize("locator", ["tcp/0.0.0.0:7447", "tcp/[::]:7447", "udp/127.0.0.1:9000", "tcp/router:7447"])
+@pytest.mark.parametrize("locator", ["tcp/0.0.0.0:7460", "tcp/[::]:7460", "udp/127.0.0.1:9000", "tcp/router:7460"])  # parsed, not bound
 def test_check_locator_accepts_deployment_locators(locator):
     assert check_locator(locator) == locator

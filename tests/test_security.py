@@ -352,8 +352,7 @@ def test_signed_daemon_and_sitl_over_sockets_reject_forged_commands_and_samples(
 @pytest.fixture(scope="module")
 def pki(tmp_path_factory) -> Path:
     """A test CA, a server certificate (localhost, 127.0.0.1), a client one, and a rogue CA's client."""
-    if shutil.which("openssl") is None:
-        pytest.skip("the openssl CLI is needed to make test certificates")
+    assert shutil.which("openssl"), "the openssl CLI (Debian's openssl package) makes the test certificates"
     d = tmp_path_factory.mktemp("pki")
 
     def sh(*args: str) -> None:

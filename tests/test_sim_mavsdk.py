@@ -14,9 +14,9 @@ import pytest
 from rmpf_link.geodesy import GeoOrigin, ned_to_wgs84
 from tests.test_sim_vehicle_process import VehicleProcess, free_port, write_config
 
-mavsdk = pytest.importorskip("mavsdk", minversion="4")
-from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.telemetry import FlightMode, Telemetry  # noqa: E402
+import mavsdk  # a declared test dependency (the native 4.x package): never skipped
+from mavsdk.plugins.action import Action
+from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
 pytestmark = pytest.mark.subprocess
 
