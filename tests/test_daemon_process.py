@@ -64,6 +64,8 @@ def test_daemon_engages_streams_converges_and_exits_cleanly(tmp_path, kind):
     assert summary["setpoints_sent"] > 100 and summary["target_samples_accepted"] > 10
     assert summary["time_in_state_s"]["ENGAGED"] > 10.0
     assert set(summary["mpf_error_m"]) >= {"last", "rms_last_60s"}
+    late = summary["loop"]["lateness_ms"]  # the loop measures its own timing
+    assert 0.0 <= late["p50"] <= late["p99"] <= late["max"]
     assert (log / "flight.jsonl").stat().st_size > 0 and (log / "telemetry.tlog").stat().st_size > 0
 
 

@@ -4,7 +4,7 @@ Deadlines are absolute (``next = start + k * period``), so the rate does not dri
 that is late by more than a period skips the missed deadlines (counted in ``overruns``).
 Between deadlines the loop waits in ``select`` on the MAVLink and target file descriptors,
 so a target sample reaches the estimator as soon as it arrives, not at the next tick.
-The timing of every tick (period error) is recorded for the jitter figures.
+The lateness of every tick against its deadline is recorded; summary.json reports p50, p99, max.
 """
 
 from __future__ import annotations
@@ -41,8 +41,20 @@ class LogSink(Protocol):
 class LoopStats:
     ticks: int = 0
     overruns: int = 0
-    period_errors_s: list[float] = field(default_factory=list)
+    lateness_s: list[float] = field(default_factory=list)  # each tick's start minus its deadline
     max_kept: int = 100_000
+
+    def summary(self) -> dict[str, Any]:
+        """Tick count, overruns and the lateness of ticks against their deadlines (ms)."""
+        out: dict[str, Any] = {"ticks": self.ticks, "overruns": self.overruns}
+        if self.lateness_s:
+            late = sorted(1e3 * e for e in self.lateness_s)
+            out["lateness_ms"] = {
+                "p50": round(late[len(late) // 2], 3),
+                "p99": round(late[min(len(late) - 1, int(0.99 * len(late)))], 3),
+                "max": round(late[-1], 3),
+            }
+        return out
 
 
 class GuidanceLoop:
@@ -129,8 +141,8 @@ class GuidanceLoop:
                         return
                 now = self.clock.monotonic()
                 err = now - deadline
-                if len(self.stats.period_errors_s) < self.stats.max_kept:
-                    self.stats.period_errors_s.append(err)
+                if len(self.stats.lateness_s) < self.stats.max_kept:
+                    self.stats.lateness_s.append(err)
                 self.pump()
                 self.tick()
                 k += 1

@@ -120,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         mav_link.close()
         duration = clock.monotonic() - started_mono
         summary = engine.summary(duration)
-        summary["loop"] = {"ticks": loop.stats.ticks, "overruns": loop.stats.overruns}
+        summary["loop"] = loop.stats.summary()
         summary["autopilot"]["frames_rejected_signature"] = mav_link.rejected  # unsigned / wrong key / replayed
         summary["target_link"] = target.stats()  # receive counters, queue_dropped (a flood overflowing the queue)
         dump_json(str(log_dir / "summary.json"), summary)
