@@ -64,6 +64,7 @@ target_link:
   uri: zenoh://tcp/127.0.0.1:7461
   key_expr: rmpf/target/pose
   hmac_key_file: null
+  zenoh_config_file: null
   max_age_s: 2.0
   max_target_speed_m_s: 5.0
   gate_margin_m: 10.0

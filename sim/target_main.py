@@ -146,12 +146,12 @@ def _fail(message: str, code: int) -> int:
     return code
 
 
-def _open(uri: TargetUri, key_expr: str, stop: StopSignal) -> TargetPublisher | None:
+def _open(uri: TargetUri, key_expr: str, stop: StopSignal, overrides: dict | None = None) -> TargetPublisher | None:
     """The publisher; a Zenoh client waits for its router (None if stopped meanwhile)."""
     announced = False
     while not stop.is_set():
         try:
-            return open_publisher(uri, key_expr=key_expr)
+            return open_publisher(uri, key_expr=key_expr, zenoh_overrides=overrides)
         except LinkOpenError as exc:
             if uri.kind != "zenoh+client":
                 raise
@@ -187,12 +187,22 @@ def run(args: argparse.Namespace) -> int:
             truth_file = open(args.truth, "w", encoding="utf-8")
         except OSError as exc:
             return _fail(f"--truth {args.truth}: cannot write ({exc.strerror})", 2)
+    overrides = None
+    if cfg.target_link.zenoh_config_file and uri.is_zenoh:
+        from rmpf_link.links.zenoh_config import load_overrides
+
+        try:
+            overrides = load_overrides(cfg.target_link.zenoh_config_file)
+        except ValueError as exc:
+            if truth_file is not None:
+                truth_file.close()
+            return _fail(f"{source}: target_link.{exc}", 2)
     sim = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, uri.is_mavlink, key))
     stop = StopSignal()
     publisher: TargetPublisher | None = None
     try:
         try:
-            publisher = _open(uri, cfg.target_link.key_expr, stop)
+            publisher = _open(uri, cfg.target_link.key_expr, stop, overrides)
         except LinkOpenError as exc:
             return _fail(f"{uri.raw}: {exc}", 1)
         if publisher is None:

@@ -422,37 +422,42 @@ def test_zenoh_mutual_tls_admits_only_certified_peers(pki):
 
 
 @pytest.mark.parametrize("allowed_cn, delivered", [("rmpf-target", True), ("someone-else", False)])
-def test_zenoh_access_control_by_certificate_name(pki, allowed_cn, delivered):
-    """Zenoh's access_control (ingress put on the key expression only from a certificate's common name)
-    works from Python, but needs session config beyond the locator: rmpf_link's target link does not
-    expose it (see docs/robustness.md)."""
+def test_zenoh_access_control_by_certificate_name(pki, tmp_path, allowed_cn, delivered):
+    """Zenoh access_control through the daemon's own target link, from ``target_link.zenoh_config_file``:
+    ingress puts on the key expression only from a certificate's common name (mutual TLS)."""
+    import yaml
+
+    from rmpf_link.config import TargetLinkConfig
+    from rmpf_link.daemon.clock import SystemClock
     from rmpf_link.links import zenoh_config as zc
+    from rmpf_link.links.target_sources import open_target_source
 
     port = free_port(socket.SOCK_STREAM)
     listen = (f"tls/localhost:{port}#listen_private_key_file={pki / 'server_key.pem'};"
               f"listen_certificate_file={pki / 'server.pem'};root_ca_certificate_file={pki / 'ca.pem'};enable_mtls=true")
     connect = (f"tls/localhost:{port}#root_ca_certificate_file={pki / 'ca.pem'};enable_mtls=true;"
                f"connect_private_key_file={pki / 'client_key.pem'};connect_certificate_file={pki / 'client.pem'}")
-    daemon_cfg = zc.peer_connect(connect)
-    daemon_cfg["access_control"] = {
+    acl = tmp_path / "zenoh-acl.yaml"
+    acl.write_text(yaml.safe_dump({"access_control": {
         "enabled": True,
         "default_permission": "deny",
         "rules": [{"id": "target-pose", "messages": ["put", "declare_subscriber"], "flows": ["ingress", "egress"],
                    "permission": "allow", "key_exprs": ["rmpf/target/pose"]}],
         "subjects": [{"id": "target", "cert_common_names": [allowed_cn]}],
         "policies": [{"rules": ["target-pose"], "subjects": ["target"]}],
-    }
+    }}))
     source = zc.open_session(zc.peer_listen(listen))
-    daemon = zc.open_session(daemon_cfg)
-    got = threading.Event()
+    daemon_link = open_target_source(TargetLinkConfig(uri=f"zenoh://{connect}", zenoh_config_file=str(acl)), SystemClock())
     try:
-        daemon.declare_subscriber("rmpf/target/pose", lambda _s: got.set())
         pub = source.declare_publisher("rmpf/target/pose")
         deadline = time.monotonic() + (10.0 if delivered else 2.0)
-        while time.monotonic() < deadline and not got.is_set():
+        got: list = []
+        wake = threading.Event()
+        while time.monotonic() < deadline and not got:
             pub.put(b"sample")
-            got.wait(0.05)
-        assert got.is_set() == delivered
+            wake.wait(0.05)
+            got = daemon_link.drain()
+        assert bool(got) == delivered
     finally:
-        daemon.close()
+        daemon_link.close()
         source.close()

@@ -253,6 +253,7 @@ class TargetLinkConfig:
     uri: str = "zenoh://tcp/127.0.0.1:7461"
     key_expr: str = "rmpf/target/pose"
     hmac_key_file: str | None = None
+    zenoh_config_file: str | None = None  # JSON/YAML merged into the Zenoh session config (access_control, TLS)
     max_age_s: float = 2.0  # older samples (after clock-offset correction) are stale
     max_target_speed_m_s: float = 5.0  # plausibility gate: the target cannot move faster
     gate_margin_m: float = 10.0  # plus this (noise, GPS glitches)

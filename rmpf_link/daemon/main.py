@@ -68,6 +68,13 @@ def run(args: argparse.Namespace) -> int:
         cfg, target_key, signing_key = _settings(args)  # URIs are validated with the rest of the config
     except (ConfigError, KeyFileError) as exc:
         return _fail(str(exc))
+    if cfg.target_link.zenoh_config_file:
+        from rmpf_link.links.zenoh_config import load_overrides
+
+        try:
+            load_overrides(cfg.target_link.zenoh_config_file)  # a bad file stops us before anything is sent
+        except ValueError as exc:
+            return _fail(f"{args.config or '<defaults>'}: target_link.{exc}")
     check_config(cfg, source=args.config or "<defaults>")
 
     log_dir = Path(args.log or cfg.daemon.log_dir or Path("rmpf-logs") / dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ"))

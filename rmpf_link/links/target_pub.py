@@ -92,7 +92,7 @@ class ZenohPublisher:
     answers (client; the caller may retry).
     """
 
-    def __init__(self, uri: TargetUri, key_expr: str = DEFAULT_KEY_EXPR) -> None:
+    def __init__(self, uri: TargetUri, key_expr: str = DEFAULT_KEY_EXPR, overrides: dict[str, Any] | None = None) -> None:
         import zenoh
 
         from rmpf_link.links import zenoh_config
@@ -100,7 +100,7 @@ class ZenohPublisher:
         if not uri.is_zenoh:
             raise ValueError(f"not a Zenoh URI: {uri.raw}")
         cfg = zenoh_config.peer_listen(uri.locator) if uri.kind == "zenoh" else zenoh_config.client_connect(uri.locator)
-        self._session = zenoh_config.open_session(cfg)
+        self._session = zenoh_config.open_session(zenoh_config.with_overrides(cfg, overrides))
         self._pub = self._session.declare_publisher(
             key_expr,
             congestion_control=zenoh.CongestionControl.DROP,
@@ -221,13 +221,15 @@ class MavlinkTargetEncoder:
 # ----------------------------------------------------------------------------- factory
 
 
-def open_publisher(uri: str | TargetUri, *, key_expr: str = DEFAULT_KEY_EXPR, bus: Any = None) -> TargetPublisher:
+def open_publisher(
+    uri: str | TargetUri, *, key_expr: str = DEFAULT_KEY_EXPR, bus: Any = None, zenoh_overrides: dict[str, Any] | None = None
+) -> TargetPublisher:
     """Open the sending side of ``uri`` (the target source's side). ``bus`` as in ``open_subscriber``."""
     u = parse_target_uri(uri) if isinstance(uri, str) else uri
     if u.kind in ("udp", "mavlink+udp"):
         return UdpPublisher(u.host, u.port)
     if u.is_zenoh:
-        return ZenohPublisher(u, key_expr)
+        return ZenohPublisher(u, key_expr, zenoh_overrides)
     from rmpf_link.links.loopback import DEFAULT_BUS
 
     return (bus or DEFAULT_BUS).publisher(u.name)

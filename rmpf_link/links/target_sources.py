@@ -19,6 +19,7 @@ from typing import Any
 
 from rmpf_link.codec.wire import FRAME_WGS84, TargetSample
 from rmpf_link.config import TargetLinkConfig
+from rmpf_link.links.zenoh_config import load_overrides
 from rmpf_link.links.target_sub import DatumQueue, MavlinkTargetPosition, TargetDatum, open_subscriber
 from rmpf_link.links.target_uri import TargetUriError, parse_target_uri
 
@@ -73,7 +74,10 @@ class TargetSource:
             except (BlockingIOError, OSError):
                 pass  # the loop is already awake with bytes pending
 
-        self.sub = open_subscriber(cfg.uri, sink, key_expr=cfg.key_expr, key=mavlink_key, clock=monotonic, bus=bus)
+        overrides = load_overrides(cfg.zenoh_config_file) if cfg.zenoh_config_file else None
+        self.sub = open_subscriber(
+            cfg.uri, sink, key_expr=cfg.key_expr, key=mavlink_key, clock=monotonic, bus=bus, zenoh_overrides=overrides
+        )
 
     @property
     def dropped(self) -> int:

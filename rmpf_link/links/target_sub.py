@@ -395,6 +395,7 @@ class ZenohSubscriber:
         key_expr: str = DEFAULT_KEY_EXPR,
         clock: Clock = time.monotonic,
         retry_s: float = 0.5,
+        overrides: dict[str, Any] | None = None,
     ) -> None:
         from rmpf_link.links import zenoh_config
 
@@ -406,6 +407,7 @@ class ZenohSubscriber:
         self._clock = clock
         self._key_expr = key_expr
         self._retry_s = retry_s
+        self._overrides = overrides
         self._counters = LinkCounters()
         self.open_failures = 0
         self.connected = threading.Event()
@@ -420,8 +422,10 @@ class ZenohSubscriber:
 
     def _config(self) -> dict[str, Any]:
         if self._uri.kind == "zenoh":
-            return self._zc.peer_connect(self._uri.locator)
-        return self._zc.client_connect(self._uri.locator)
+            base = self._zc.peer_connect(self._uri.locator)
+        else:
+            base = self._zc.client_connect(self._uri.locator)
+        return self._zc.with_overrides(base, self._overrides)
 
     def _try_open(self) -> bool:
         try:
@@ -479,6 +483,7 @@ def open_subscriber(
     key: bytes | None = None,
     clock: Clock = time.monotonic,
     bus: Any = None,
+    zenoh_overrides: dict[str, Any] | None = None,
 ) -> TargetSubscriber:
     """Open the receiving side of ``uri`` (the daemon's side).
 
@@ -490,7 +495,7 @@ def open_subscriber(
     if u.kind in ("udp", "mavlink+udp"):
         return UdpSubscriber(u.host, u.port, sink, mavlink=u.is_mavlink, key=key, clock=clock)
     if u.is_zenoh:
-        return ZenohSubscriber(u, sink, key_expr=key_expr, clock=clock)
+        return ZenohSubscriber(u, sink, key_expr=key_expr, clock=clock, overrides=zenoh_overrides)
     from rmpf_link.links.loopback import DEFAULT_BUS
 
     return (bus or DEFAULT_BUS).subscribe(u.name, sink, clock=clock)

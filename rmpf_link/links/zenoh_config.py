@@ -49,6 +49,33 @@ def router_listen(locator: str) -> dict[str, Any]:
     return _base("router", [locator], [])
 
 
+def with_overrides(base: dict[str, Any], overrides: dict[str, Any] | None) -> dict[str, Any]:
+    """``base`` with ``overrides`` merged in, mapping by mapping (an override's value wins)."""
+    if not overrides:
+        return base
+    out = dict(base)
+    for k, v in overrides.items():
+        out[k] = with_overrides(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def load_overrides(path: str) -> dict[str, Any]:
+    """A Zenoh session config fragment from a JSON or YAML file (``target_link.zenoh_config_file``),
+    e.g. ``access_control`` rules or ``transport/link/tls`` options; ValueError names the problem."""
+    import yaml
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except OSError as exc:
+        raise ValueError(f"zenoh_config_file {path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"zenoh_config_file {path}: not JSON/YAML ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"zenoh_config_file {path}: expected a mapping of Zenoh config sections")
+    return data
+
+
 def open_session(config: dict[str, Any]) -> zenoh.Session:
     """Open a session from a config dict; failures become :class:`LinkOpenError`."""
     try:
