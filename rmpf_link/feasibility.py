@@ -42,10 +42,12 @@ class ChannelReport:
         return self.steady_demand > self.limit * (1.0 + 1e-9)
 
 
+SAMPLED_GAMMA_SPAN_M = 2.0 * math.pi * 60.0  # one turn of a 60 m circle: covers every closed path up to that size
+
+
 def _samples(path: Path, n_samples: int = 256) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Positions, tangents and second derivatives over one period (or a stretch) of the path."""
-    span = 2.0 * math.pi * 60.0
-    g = np.linspace(0.0, span, n_samples, endpoint=False)
+    """Positions, tangents and second derivatives along ``SAMPLED_GAMMA_SPAN_M`` of the path."""
+    g = np.linspace(0.0, SAMPLED_GAMMA_SPAN_M, n_samples, endpoint=False)
     h = 1e-3
     pos = np.array([path.position(x) for x in g])
     tan = np.array([path.tangent(x) for x in g])

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from rmpf_link import laws
 from rmpf_link.geometry import rot2
 from rmpf_link.paths import Path
 
@@ -62,8 +63,8 @@ def true_mpf_errors(
     eps = np.asarray(epsilon_m, dtype=float)[:2]
     err = np.empty(t.size)
     for i in range(t.size):
-        nose = p_v[i] + rot2(psi_v[i]) @ eps
-        p_d = p_t[i] + rot2(psi_t[i]) @ path.position(g[i])[:2]
+        nose = laws.nose_point(p_v[i], rot2(psi_v[i]), eps)
+        p_d = laws.desired_point(p_t[i], rot2(psi_t[i]), path.position(g[i])[:2])
         err[i] = float(np.linalg.norm(nose - p_d))
     return t, err
 

@@ -185,18 +185,11 @@ def run_vectorised(law: str, seeds: Sequence[int], sc: Scenario = Scenario()) ->
     inv_tv, inv_tr = 1.0 / sc.tau_speed_s, 1.0 / sc.tau_yaw_rate_s
     dn, de = sc.current_ned_m_s
 
-    n_ctrl = int(round(sc.duration_s * sc.control_hz))
-    sub = int(round(sc.plant_hz / sc.control_hz))
-    h = 1.0 / sc.plant_hz
-    dt = 1.0 / sc.control_hz
-    meas_every = int(round(sc.control_hz / sc.meas_hz))
-    n_meas = n_ctrl // meas_every + 1
+    n_ctrl, sub, h, dt, meas_every, n_meas = scenario.grid(sc)
     noise_pos = np.empty((n_runs, n_meas, 2))
     noise_psi = np.empty((n_runs, n_meas))
-    for i, seed in enumerate(seeds):  # the scalar run's draws, in its order
-        rng = np.random.default_rng(seed)
-        noise_pos[i] = rng.normal(0.0, math.sqrt(sc.meas_var_pos_m2), size=(n_meas, 2))
-        noise_psi[i] = rng.normal(0.0, math.sqrt(sc.meas_var_heading_rad2), size=n_meas)
+    for i, seed in enumerate(seeds):  # the scalar run's draws (no loss: the mask draws nothing)
+        noise_pos[i], noise_psi[i] = scenario.measurement_noise(sc, np.random.default_rng(seed), n_meas)
     eps0, eps1 = float(params.epsilon_m[0]), float(params.epsilon_m[1])
     r_path, sense_r = path.radius_m, (-1.0 if path.direction == "ccw" else 1.0) * path.radius_m
 

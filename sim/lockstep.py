@@ -19,11 +19,15 @@ from collections import Counter, deque
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
+import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from rmpf_link import laws
 
 from rmpf_link.config import Config
 from rmpf_link.daemon.clock import SimClock
 from rmpf_link.daemon.engine import DaemonEngine, TickOutput
+from rmpf_link.geometry import rot2
 from rmpf_link.links.mavlink_transport import LoopbackEnd
 from sim.target import TargetSimulator, encoder_from_config
 from sim.vehicle import Vehicle
@@ -210,16 +214,11 @@ class World:
 
     def true_mpf_error_m(self) -> float:
         """||p_bar_v - p_d|| against the target's *true* pose and the controller's gamma."""
-        import numpy as np
-
-        from rmpf_link.geometry import rot2
-
         tr = self.vehicle.truth()
         tgt = self.target.trajectory.at(self.clock.now_s)
         g = self.engine.guidance
-        eps = g.params.epsilon_m
-        p_d = np.array(tgt.pos_ned_m[:2]) + rot2(tgt.heading_rad) @ g.path.position(g.controller.state.gamma)
-        nose = np.array(tr.pos_ned_m[:2]) + rot2(tr.heading_rad) @ eps[:2]
+        p_d = laws.desired_point(np.array(tgt.pos_ned_m[:2]), rot2(tgt.heading_rad), g.path.position(g.controller.state.gamma))
+        nose = laws.nose_point(np.array(tr.pos_ned_m[:2]), rot2(tr.heading_rad), g.params.epsilon_m[:2])
         return float(np.linalg.norm(nose - p_d)) if math.isfinite(p_d[0]) else math.nan
 
 

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
+from rmpf_link import laws
 from rmpf_link.config import Config, ControllerConfig, EstimatorConfig
 from rmpf_link.controller import LawParams, VehiclePose, make_controller
 from rmpf_link.estimation import make_estimator
@@ -48,6 +50,32 @@ class Scenario:
     outage: tuple[float, float] | None = None  # (start_s, duration_s): no measurements
     rho_m_s: float = 0.2
     record: bool = False  # keep time series (for plots)
+
+
+class Grid(NamedTuple):
+    """The scenario's time grid: control ticks, plant sub-steps, measurement instants."""
+
+    n_ctrl: int  # control ticks in the run
+    sub: int  # plant steps per control tick
+    h: float  # plant step (s)
+    dt: float  # control period (s)
+    meas_every: int  # control ticks between target measurements
+    n_meas: int  # measurement instants (some may be lost)
+
+
+def grid(sc: Scenario) -> Grid:
+    n_ctrl = int(round(sc.duration_s * sc.control_hz))
+    meas_every = int(round(sc.control_hz / sc.meas_hz))
+    return Grid(n_ctrl, int(round(sc.plant_hz / sc.control_hz)), 1.0 / sc.plant_hz, 1.0 / sc.control_hz,
+                meas_every, n_ctrl // meas_every + 1)  # fmt: skip
+
+
+def measurement_noise(sc: Scenario, rng: np.random.Generator, n_meas: int) -> tuple[np.ndarray, np.ndarray]:
+    """The target-pose noise of every measurement instant: (n_meas, 2) positions and (n_meas,) headings."""
+    return (
+        rng.normal(0.0, math.sqrt(sc.meas_var_pos_m2), size=(n_meas, 2)),
+        rng.normal(0.0, math.sqrt(sc.meas_var_heading_rad2), size=n_meas),
+    )
 
 
 @dataclass
@@ -96,15 +124,9 @@ def run(law: str, estimator: str, seed: int, sc: Scenario = Scenario()) -> RunRe
     dn, de = sc.current_ned_m_s
     x = PlanarState(sc.vehicle_start[0], sc.vehicle_start[1], sc.vehicle_start[2], 0.0, 0.0)
 
-    n_ctrl = int(round(sc.duration_s * sc.control_hz))
-    sub = int(round(sc.plant_hz / sc.control_hz))
-    h = 1.0 / sc.plant_hz
-    dt = 1.0 / sc.control_hz
-    meas_every = int(round(sc.control_hz / sc.meas_hz))
-    n_meas = n_ctrl // meas_every + 1
+    n_ctrl, sub, h, dt, meas_every, n_meas = grid(sc)
     keep = _loss_mask(sc, n_meas, rng)
-    noise_pos = rng.normal(0.0, math.sqrt(sc.meas_var_pos_m2), size=(n_meas, 2))
-    noise_psi = rng.normal(0.0, math.sqrt(sc.meas_var_heading_rad2), size=n_meas)
+    noise_pos, noise_psi = measurement_noise(sc, rng, n_meas)
     eps = params.epsilon_m
 
     err = np.empty(n_ctrl)
@@ -132,8 +154,8 @@ def run(law: str, estimator: str, seed: int, sc: Scenario = Scenario()) -> RunRe
             out = ctl.step(pose, e_hat.target_state(2), dt if k else 0.0)
             u = out.u_cmd
             truth = target.at(t)
-            p_d_true = np.array(truth.pos_ned_m[:2]) + rot2(truth.heading_rad) @ path.position(out.gamma)
-            err[k] = float(np.linalg.norm(pose.pos_ned_m + pose.rot @ eps - p_d_true))
+            p_d_true = laws.desired_point(np.array(truth.pos_ned_m[:2]), rot2(truth.heading_rad), path.position(out.gamma))
+            err[k] = float(np.linalg.norm(laws.nose_point(pose.pos_ned_m, pose.rot, eps) - p_d_true))
             if sc.record:
                 rec["p_d"][k] = p_d_true
                 rec["target"][k] = truth.pos_ned_m[:2]

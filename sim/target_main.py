@@ -15,12 +15,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import select
-import signal
-import socket
 import sys
 import time
-from types import FrameType
 from typing import IO, Any
 
 from rmpf_link.codec.keys import KeyFileError, load_key_file
@@ -28,6 +24,7 @@ from rmpf_link.config import ConfigError, load_config
 from rmpf_link.links.target_pub import TargetPublisher, open_publisher
 from rmpf_link.links.target_sub import LinkOpenError
 from rmpf_link.links.target_uri import TargetUri, TargetUriError, parse_target_uri
+from rmpf_link.stop_signals import StopSignals
 from sim.target import Outgoing, PublishRecord, TargetSimulator, encoder_from_config
 from sim.trajectories import TruthState
 
@@ -45,42 +42,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "(default: target_link.uri)",
     )
     parser.add_argument("--truth", metavar="FILE", help="write ground truth as JSON lines to FILE")
-
-
-class StopSignal:
-    """SIGINT/SIGTERM set a flag and wake :meth:`wait` (through ``signal.set_wakeup_fd``)."""
-
-    def __init__(self) -> None:
-        self._r, self._w = socket.socketpair()
-        self._r.setblocking(False)
-        self._w.setblocking(False)
-        self.signum: int | None = None
-        self._old_fd = signal.set_wakeup_fd(self._w.fileno(), warn_on_full_buffer=False)
-        self._old = {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
-
-    def _handle(self, signum: int, frame: FrameType | None) -> None:
-        self.signum = signum
-
-    def is_set(self) -> bool:
-        return self.signum is not None
-
-    def wait(self, timeout_s: float) -> None:
-        """Sleep up to ``timeout_s`` or until a signal arrives."""
-        if self.is_set():
-            return
-        select.select([self._r], [], [], max(0.0, timeout_s))
-        try:
-            while self._r.recv(64):
-                pass
-        except BlockingIOError:
-            pass
-
-    def restore(self) -> None:
-        for s, handler in self._old.items():
-            signal.signal(s, handler)
-        signal.set_wakeup_fd(self._old_fd)
-        self._r.close()
-        self._w.close()
 
 
 def _state(s: TruthState) -> dict[str, Any]:
@@ -146,7 +107,7 @@ def _fail(message: str, code: int) -> int:
     return code
 
 
-def _open(uri: TargetUri, key_expr: str, stop: StopSignal, overrides: dict | None = None) -> TargetPublisher | None:
+def _open(uri: TargetUri, key_expr: str, stop: StopSignals, overrides: dict | None = None) -> TargetPublisher | None:
     """The publisher; a Zenoh client waits for its router (None if stopped meanwhile)."""
     announced = False
     while not stop.is_set():
@@ -198,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
                 truth_file.close()
             return _fail(f"{source}: target_link.{exc}", 2)
     sim = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, uri.is_mavlink, key))
-    stop = StopSignal()
+    stop = StopSignals()
     publisher: TargetPublisher | None = None
     try:
         try:
@@ -223,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _serve(
-    sim: TargetSimulator, publisher: TargetPublisher, truth: TruthLog | None, t0: float, stop: StopSignal, truth_rate_hz: float
+    sim: TargetSimulator, publisher: TargetPublisher, truth: TruthLog | None, t0: float, stop: StopSignals, truth_rate_hz: float
 ) -> None:
     """The real-time loop: sample, channel, send on time; truth rows on their grid."""
     truth_k = 0

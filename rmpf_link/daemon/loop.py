@@ -9,7 +9,6 @@ The lateness of every tick against its deadline is recorded; summary.json report
 
 from __future__ import annotations
 
-import json
 import selectors
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
@@ -153,8 +152,3 @@ class GuidanceLoop:
         finally:
             sel.close()
 
-
-def dump_json(path: str, data: dict[str, Any]) -> None:
-    with open(path, "w", encoding="utf-8") as f:
-        json.dump(data, f, indent=2, sort_keys=True)
-        f.write("\n")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import json
 import signal
 import sys
 import threading
@@ -20,7 +21,7 @@ from rmpf_link.config import Config, ConfigError, config_from_dict, load_config,
 from rmpf_link.daemon.clock import SystemClock
 from rmpf_link.daemon.engine import DaemonEngine
 from rmpf_link.daemon.health import StatusWriter
-from rmpf_link.daemon.loop import GuidanceLoop, dump_json
+from rmpf_link.daemon.loop import GuidanceLoop
 from rmpf_link.feasibility import check_config
 
 
@@ -130,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         summary["loop"] = loop.stats.summary()
         summary["autopilot"]["frames_rejected_signature"] = mav_link.rejected  # unsigned / wrong key / replayed
         summary["target_link"] = target.stats()  # receive counters, queue_dropped (a flood overflowing the queue)
-        dump_json(str(log_dir / "summary.json"), summary)
+        (log_dir / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
         status.write(clock.monotonic(), clock.wall(), engine, stopped=True)
         log.close()
     print(f"stopped: {engine.guidance.state.value}, {summary['setpoints_sent']} setpoints, summary {log_dir / 'summary.json'}", flush=True)

@@ -11,16 +11,13 @@ not parse or that cannot be listened on (address in use, not local, unresolvable
 from __future__ import annotations
 
 import argparse
-import select
 import signal
-import socket
 import sys
-from types import FrameType
 
 from rmpf_link.links.target_uri import TargetUriError, parse_target_uri
+from rmpf_link.stop_signals import StopSignals
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -41,37 +38,6 @@ def check_locator(locator: str) -> str:
         raise ValueError(exc.reason) from None
 
 
-class _StopSignals:
-    """SIGINT/SIGTERM record the signal and wake :meth:`wait` through ``signal.set_wakeup_fd``.
-
-    Installed before the session opens, so a signal at any moment after start-up is seen.
-    """
-
-    def __init__(self) -> None:
-        self._r, self._w = socket.socketpair()
-        self._w.setblocking(False)
-        self.received: int | None = None
-        self._old_fd = signal.set_wakeup_fd(self._w.fileno(), warn_on_full_buffer=False)
-        self._old = {s: signal.signal(s, self._on_signal) for s in STOP_SIGNALS}
-
-    def _on_signal(self, signum: int, frame: FrameType | None) -> None:
-        self.received = signum
-
-    def wait(self) -> int:
-        """Block until SIGINT or SIGTERM has arrived; returns its number."""
-        while self.received is None:
-            select.select([self._r], [], [])
-            self._r.recv(64)
-        return self.received
-
-    def restore(self) -> None:
-        for s, handler in self._old.items():
-            signal.signal(s, handler)
-        signal.set_wakeup_fd(self._old_fd)
-        self._r.close()
-        self._w.close()
-
-
 def run(args: argparse.Namespace) -> int:
     try:
         locator = check_locator(args.listen)
@@ -81,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     from rmpf_link.links.target_sub import LinkOpenError
     from rmpf_link.links.zenoh_config import open_router
 
-    stop = _StopSignals()
+    stop = StopSignals()
     try:
         try:
             session = open_router(locator)
