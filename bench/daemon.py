@@ -197,9 +197,9 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
     try:
         publisher.wait_line("READY", 20.0)
         mav_link = PymavlinkTransport(cfg.autopilot_link.uri, cfg.autopilot_link.source_system, cfg.autopilot_link.source_component)
-        target = open_target_source(cfg.target_link, clock)
         log = FlightLog(work / "e2e-log", fsync=False)
-        loop = GuidanceLoop(engine, mav_link, target, clock, log)
+        loop = GuidanceLoop(engine, mav_link, clock, log)
+        target = open_target_source(cfg.target_link, clock, loop.on_target_datum)
         vehicle = Child("e2e_vehicle", cli("rmpf-sim", "vehicle", "--config", str(cfg_path), "--mavlink", f"udpout:127.0.0.1:{p_mav}"), work)
         children.append(vehicle)
         vehicle.wait_line("READY", 30.0)

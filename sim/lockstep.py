@@ -10,6 +10,11 @@ a pilot is :meth:`World.pilot_set_mode` / :meth:`World.pilot_arm`; a third party
 MAVLink port is :meth:`World.inject_to_vehicle` / :meth:`World.inject_to_daemon`. With
 ``signing_key`` both MAVLink ends sign (MAVLink 2) and the vehicle requires signatures;
 ``wiretap`` (a list) records every raw frame on the link, as an eavesdropper would.
+
+``codec=False`` hands the message objects across instead of packing and parsing them (each
+stamped with its sender's system and component ids, as the parser would): the same daemon
+logic and vehicle, without the ~10 us of pymavlink per message, for long experiments. Signing,
+the wiretap and third-party injection need the bytes, so they need ``codec=True``.
 """
 
 from __future__ import annotations
@@ -58,8 +63,12 @@ class World:
         record: bool = False,
         engine_factory: Callable[[Config], DaemonEngine] | None = None,
         signing_key: bytes | None = None,
+        codec: bool = True,
     ) -> None:
+        if signing_key is not None and not codec:
+            raise ValueError("signing needs the MAVLink codec (codec=True)")
         self.cfg = cfg
+        self.codec = codec
         self.clock = SimClock()
         self.signing_key = signing_key
         self.vehicle = Vehicle(cfg.vehicle_sim, t0_s=0.0, signing_required=True if signing_key is not None else None)
@@ -73,6 +82,7 @@ class World:
         self._wire = {"to_vehicle": to_vehicle, "to_daemon": to_daemon}
         self.companion = LoopbackEnd(to_daemon, to_vehicle, *ids)
         self.autopilot_end = LoopbackEnd(to_vehicle, to_daemon, cfg.vehicle_sim.system_id, cfg.vehicle_sim.component_id)
+        self._ids = {"to_vehicle": ids, "to_daemon": (cfg.vehicle_sim.system_id, cfg.vehicle_sim.component_id)}
         self._chunks: dict[int, list[str]] = {}  # STATUSTEXT id -> chunks so far (MAVLink 2 long texts)
         if signing_key is not None:
             self.companion.setup_signing(signing_key, self.clock.wall())
@@ -100,33 +110,39 @@ class World:
         if not self.autopilot_link_up:
             return
         keep = self.deliver_to_daemon
-        for m in msgs:
-            if keep is None or keep(m):
-                raw = self.autopilot_end.send(m)
-                if self.wiretap is not None:
-                    self.wiretap.append(("to_daemon", raw))
-        self._daemon_receives()
+        kept = [m for m in msgs if keep is None or keep(m)]
+        if self.codec:
+            self._send(self.autopilot_end, kept, "to_daemon")
+            self._daemon_receives()
+        else:
+            self._daemon_gets(self._stamped(kept, "to_daemon"))
 
     def _daemon_receives(self) -> None:
+        self._daemon_gets([msg for msg, _raw in self.companion.recv()])
+
+    def _daemon_gets(self, msgs: list[mav.MAVLink_message]) -> None:
         now = self.clock.now_s
-        for msg, _raw in self.companion.recv():
+        for msg in msgs:
             self.engine.on_mavlink(msg, now)
-            if msg.get_type() == "STATUSTEXT" and self.record:
-                self.log.statustexts.append((now, msg.text))
+            if self.record and msg.get_type() == "STATUSTEXT":
+                self.log.statustexts.append((now, _text(msg.text)))
 
     def _to_vehicle(self, msgs: list[mav.MAVLink_message]) -> None:
         if not self.autopilot_link_up:
             return
-        for m in msgs:
-            raw = self.companion.send(m)
-            if self.wiretap is not None:
-                self.wiretap.append(("to_vehicle", raw))
-        self._vehicle_receives()
+        if self.codec:
+            self._send(self.companion, msgs, "to_vehicle")
+            self._vehicle_receives()
+        else:
+            self._vehicle_gets(self._stamped(msgs, "to_vehicle"))
 
     def _vehicle_receives(self) -> None:
+        self._vehicle_gets([msg for msg, _raw in self.autopilot_end.recv()])
+
+    def _vehicle_gets(self, msgs: list[mav.MAVLink_message]) -> None:
         replies: list[mav.MAVLink_message] = []
         now = self.clock.now_s
-        for msg, _raw in self.autopilot_end.recv():
+        for msg in msgs:
             kind = msg.get_type()
             self.received_by_vehicle[kind] += 1
             if kind == "SET_POSITION_TARGET_LOCAL_NED":
@@ -135,6 +151,19 @@ class World:
                 self._log_statustext(now, msg)
             replies.extend(self.vehicle.handle(msg, now))
         self._to_daemon(replies)
+
+    def _send(self, end: LoopbackEnd, msgs: list[mav.MAVLink_message], direction: str) -> None:
+        for m in msgs:
+            raw = end.send(m)
+            if self.wiretap is not None:
+                self.wiretap.append((direction, raw))
+
+    def _stamped(self, msgs: list[mav.MAVLink_message], direction: str) -> list[mav.MAVLink_message]:
+        """Without the codec: give each message its sender's ids, as parsing its frame would."""
+        system, component = self._ids[direction]
+        for m in msgs:
+            m._header = mav.MAVLink_header(m.id, srcSystem=system, srcComponent=component)
+        return msgs
 
     def _log_statustext(self, now: float, msg: mav.MAVLink_message) -> None:
         """Reassemble MAVLink 2 chunked STATUSTEXT (same non-zero ``id``; a chunk < 50 bytes ends it)."""
@@ -150,13 +179,19 @@ class World:
 
     def inject_to_vehicle(self, raw: bytes) -> None:
         """Bytes from a third party (an attacker, a replay) arrive at the vehicle's MAVLink port now."""
+        self._need_codec("injection")
         self._wire["to_vehicle"].append(bytes(raw))
         self._vehicle_receives()
 
     def inject_to_daemon(self, raw: bytes) -> None:
         """Bytes from a third party arrive at the daemon's MAVLink port now."""
+        self._need_codec("injection")
         self._wire["to_daemon"].append(bytes(raw))
         self._daemon_receives()
+
+    def _need_codec(self, what: str) -> None:
+        if not self.codec:
+            raise ValueError(f"{what} needs the MAVLink codec (World(codec=True))")
 
     def _pilot(self, command: int, *params: float) -> None:
         """A ground station (sysid 255, holding the signing key if there is one) sends a command."""

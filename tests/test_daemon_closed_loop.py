@@ -228,3 +228,33 @@ def test_px4_pilot_hand_over_without_auto_engage():
     w.pilot_set_mode(6)  # the pilot selects OFFBOARD (PX4: param2 = main mode 6)
     assert w.run_until(w.t_s + 3.0, engaged)
     assert w.vehicle.autopilot.mode_name.upper() == "OFFBOARD"
+
+
+def test_world_without_the_codec_flies_the_same_run():
+    """``World(codec=False)`` hands message objects across: the same engagement, commands and
+    error as packing and parsing every frame (MAVLink carries float32, hence the tolerance)."""
+    runs = {}
+    for codec in (True, False):
+        w = World(cfg(), record=True, codec=codec)
+        w.run_until(90.0)
+        runs[codec] = w
+    a, b = runs[True], runs[False]
+    assert a.state == b.state == "ENGAGED"
+    assert a.setpoints_received == b.setpoints_received and a.received_by_vehicle == b.received_by_vehicle
+    assert [line for _, line in a.log.events] == [line for _, line in b.log.events]
+    assert [text for _, text in a.log.statustexts] == [text for _, text in b.log.statustexts]
+    ea = np.array([r["mpf"]["e_norm_m"] for r in a.log.ticks if "mpf" in r])
+    eb = np.array([r["mpf"]["e_norm_m"] for r in b.log.ticks if "mpf" in r])
+    assert ea.shape == eb.shape and ea.size > 500
+    assert np.max(np.abs(ea - eb)) < 1e-3
+    assert abs(a.true_mpf_error_m() - b.true_mpf_error_m()) < 1e-3
+
+
+def test_world_without_the_codec_refuses_what_needs_bytes():
+    with pytest.raises(ValueError, match="codec"):
+        World(cfg(), codec=False, signing_key=b"k" * 32)
+    w = World(cfg(), codec=False)
+    with pytest.raises(ValueError, match="codec"):
+        w.inject_to_daemon(b"\xfd\x00")
+    with pytest.raises(ValueError, match="codec"):
+        w.inject_to_vehicle(b"\xfd\x00")

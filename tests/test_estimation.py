@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 import scipy.linalg
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import predict as fp_predict
@@ -588,3 +590,28 @@ def test_ct_drift_states_can_be_disabled():
     est = estimator("ct_ekf", ct_current_psd_m2_s3=0.0, ct_init_std_current_m_s=0.0)
     track(est, PAPER_LOITER, 60.0, seed=1, settle_s=0.0)
     np.testing.assert_array_equal(est.drift_ned_m_s, [0.0, 0.0])
+
+
+
+@given(
+    z=st.floats(-50, 50), vz=st.floats(-3, 3), dt=st.floats(1e-4, 2.0), z_meas=st.floats(-60, 60),
+    p00=st.floats(1e-4, 10), p11=st.floats(1e-4, 10), rho=st.floats(-0.99, 0.99),
+)
+def test_depth_filter_closed_form_equals_filterpy(z, vz, dt, z_meas, p00, p11, rho):
+    """The depth filter's written-out 2 x 2 predict and update are filterpy's ``predict`` with
+    F(dt), Q(dt) and Joseph-form ``update`` with H = [1 0]; P stays exactly symmetric."""
+    from rmpf_link.estimation.base import DepthFilter
+
+    cfg = EstimatorConfig()
+    f = DepthFilter(cfg)
+    p01 = rho * math.sqrt(p00 * p11)
+    s0 = (np.array([z, vz]), np.array([[p00, p01], [p01, p11]]))
+    F = np.array([[1.0, dt], [0.0, 1.0]])
+    x_ref, p_ref = fp_predict(s0[0], s0[1], F, Q_discrete_white_noise(2, dt, cfg.process_var_pos))
+    x, p = f.predict(s0, dt)
+    assert np.allclose(x, x_ref, rtol=1e-12, atol=1e-12)
+    assert np.allclose(p, p_ref, rtol=1e-12, atol=1e-12) and p[0, 1] == p[1, 0]
+    x_ref, p_ref = fp_update(s0[0], s0[1], np.array([z_meas]), np.array([[cfg.meas_var_pos_m2]]), np.array([[1.0, 0.0]]))
+    x, p = f.update(s0, z_meas)
+    assert np.allclose(x, x_ref, rtol=1e-9, atol=1e-9)
+    assert np.allclose(p, p_ref, rtol=1e-9, atol=1e-9) and p[0, 1] == p[1, 0]

@@ -329,7 +329,7 @@ def test_signed_daemon_and_sitl_over_sockets_reject_forged_commands_and_samples(
     assert rc == 0, daemon.err
     summary = json.loads((log / "summary.json").read_text())
     rej = summary["target_rejections"]
-    assert rej["bad_tag"] + summary["target_link"]["queue_dropped"] >= 0.95 * sent, (rej, summary["target_link"], sent)
+    assert rej["bad_tag"] >= 0.95 * sent, (rej, summary["target_link"], sent)  # fused on arrival: no queue to drop from
     assert summary["target_samples_accepted"] > 10 and set(k for k, n in rej.items() if n) <= {"bad_tag", "stale"}
     assert summary["autopilot"]["frames_rejected_signature"] == 0  # nothing forged reached the daemon's port
     assert wait_for(lambda: any("counters " in x for x in veh.err), 5.0), veh.err
@@ -431,6 +431,7 @@ def test_zenoh_access_control_by_certificate_name(pki, tmp_path, allowed_cn, del
     from rmpf_link.daemon.clock import SystemClock
     from rmpf_link.links import zenoh_config as zc
     from rmpf_link.links.target_sources import open_target_source
+    from rmpf_link.links.target_sub import DatumQueue
 
     port = free_port(socket.SOCK_STREAM)
     listen = (f"tls/localhost:{port}#listen_private_key_file={pki / 'server_key.pem'};"
@@ -447,7 +448,8 @@ def test_zenoh_access_control_by_certificate_name(pki, tmp_path, allowed_cn, del
         "policies": [{"rules": ["target-pose"], "subjects": ["target"]}],
     }}))
     source = zc.open_session(zc.peer_listen(listen))
-    daemon_link = open_target_source(TargetLinkConfig(uri=f"zenoh://{connect}", zenoh_config_file=str(acl)), SystemClock())
+    queue = DatumQueue(maxlen=64)
+    daemon_link = open_target_source(TargetLinkConfig(uri=f"zenoh://{connect}", zenoh_config_file=str(acl)), SystemClock(), queue)
     try:
         pub = source.declare_publisher("rmpf/target/pose")
         deadline = time.monotonic() + (10.0 if delivered else 2.0)
@@ -456,7 +458,7 @@ def test_zenoh_access_control_by_certificate_name(pki, tmp_path, allowed_cn, del
         while time.monotonic() < deadline and not got:
             pub.put(b"sample")
             wake.wait(0.05)
-            got = daemon_link.drain()
+            got = queue.drain()
         assert bool(got) == delivered
     finally:
         daemon_link.close()

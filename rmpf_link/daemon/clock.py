@@ -12,6 +12,8 @@ class Clock(Protocol):
 
     def wall(self) -> float: ...
 
+    def sleep(self, dt_s: float) -> None: ...
+
 
 class SystemClock:
     """The real clocks: ``time.monotonic`` for the loop, ``time.time`` for UNIX timestamps."""
@@ -21,6 +23,9 @@ class SystemClock:
 
     def wall(self) -> float:
         return time.time()
+
+    def sleep(self, dt_s: float) -> None:
+        time.sleep(max(0.0, dt_s))
 
 
 @dataclass
@@ -38,3 +43,7 @@ class SimClock:
 
     def advance(self, dt_s: float) -> None:
         self.now_s += dt_s
+
+    def sleep(self, dt_s: float) -> None:
+        """Waiting on a simulated clock is advancing it."""
+        self.advance(max(0.0, dt_s))

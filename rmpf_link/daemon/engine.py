@@ -28,9 +28,10 @@ position always comes from LOCAL_POSITION_NED. ``attitude`` takes R_v from ATTIT
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -51,10 +52,24 @@ REJECTION_REPORT_PERIOD_S = 10.0
 
 @dataclass
 class TickOutput:
+    """What one tick produced; ``record`` (the flight-log line) is built on first access and kept.
+
+    Building the record is a third of a tick's work, and a lockstep run that keeps no log never
+    needs it. Everything it is built from is fixed at the tick (counters are copied), so reading
+    it later gives the same record.
+    """
+
     messages: list[mav.MAVLink_message]
-    record: dict[str, Any]
     result: TickResult
-    log_lines: list[str] = field(default_factory=list)  # human-readable events (transitions, engage)
+    log_lines: list[str]  # human-readable events (transitions, engage)
+    build_record: Callable[[], dict[str, Any]] = field(repr=False)
+    _record: dict[str, Any] | None = field(default=None, repr=False)
+
+    @property
+    def record(self) -> dict[str, Any]:
+        if self._record is None:
+            self._record = self.build_record()
+        return self._record
 
 
 class DaemonEngine:
@@ -141,7 +156,9 @@ class DaemonEngine:
         if result.step is not None and now_s >= self._next_named_s:
             messages.extend(c.named_values(now_s, {"rmpf_err": result.step.e_norm_m, "rmpf_gdot": result.step.gamma_dot}))
             self._next_named_s = now_s + NAMED_VALUE_PERIOD_S
-        return TickOutput(messages, self._record(now_s, vehicle, result), result, lines)
+        link = {"accepted": self.guidance.intake.accepted, "rejected": self.guidance.intake.rejected_total,
+                "lost_seq": self.guidance.intake.lost_seq}  # fmt: skip
+        return TickOutput(messages, result, lines, functools.partial(_record, now_s, vehicle, result, link))
 
     def _report_rejections(self, now_s: float, messages: list[mav.MAVLink_message], lines: list[str]) -> None:
         rejected = self.guidance.intake.rejected
@@ -173,60 +190,6 @@ class DaemonEngine:
                 self._engage_allowed = False
                 lines.append("auto-engage off: the vehicle is armed in another mode (a pilot has it)")
 
-    # ------------------------------------------------------------------ log record
-    def _record(self, now_s: float, vehicle: VehicleStatus, r: TickResult) -> dict[str, Any]:
-        g = self.guidance
-        est = r.estimate
-        rec: dict[str, Any] = {
-            "t": round(now_s, 6),
-            "state": r.state.value,
-            "armed": vehicle.armed,
-            "guided": vehicle.guided,
-            "hb_age_s": _num(vehicle.heartbeat_age_s),
-            "pose_age_s": _num(vehicle.pose_age_s),
-            "target": {"status": est.status, "age_s": _num(est.age_s)}
-            if est.status == "uninitialised"
-            else {
-                "status": est.status,
-                "age_s": _num(est.age_s),
-                "pos_ned_m": _vec(est.pos_ned_m),
-                "heading_rad": _num(est.heading_rad),
-                "vel_ned_m_s": _vec(est.vel_ned_m_s),
-                "yaw_rate_rad_s": _num(est.yaw_rate_rad_s),
-                "cov_diag": _vec(np.diag(est.cov)) if est.cov.size else [],
-            },
-            "link": {
-                "accepted": g.intake.accepted,
-                "rejected": g.intake.rejected_total,
-                "lost_seq": g.intake.lost_seq,
-            },
-        }
-        if vehicle.pose is not None:
-            rec["vehicle"] = {"pos_ned_m": _vec(vehicle.pose.pos_ned_m), "heading_rad": _num(vehicle.pose.heading_rad)}
-        if r.step is not None:
-            s = r.step
-            rec["mpf"] = {
-                "gamma": _num(s.gamma),
-                "gamma_dot": _num(s.gamma_dot),
-                "g_err": _num(s.g_err),
-                "eta": _num(s.eta),
-                "e_v": _vec(s.e_v),
-                "e_norm_m": _num(s.e_norm_m),
-                "u_raw": _vec(s.u_raw),
-                "u_sat": _vec(s.u_cmd),
-                "u_sent": _vec(r.command) if r.command is not None else None,
-                "w_v": _vec(s.w_v),
-                "d_hat_body": _vec(s.d_hat_body),
-                "d_v_hat_ned_m_s": _vec(s.d_v_hat_ned_m_s),
-                "d_w_hat_rad_s": _num(s.d_w_hat_rad_s),
-                "p_d_ned_m": _vec(s.p_d_ned_m),
-            }
-        if r.override:
-            rec["override"] = r.override
-        if r.transition is not None:
-            rec["transition"] = {"from": r.transition.old.value, "to": r.transition.new.value, "reason": r.transition.reason}
-        return rec
-
     def summary(self, duration_s: float) -> dict[str, Any]:
         """The ``summary.json`` of a run."""
         g = self.guidance
@@ -247,6 +210,56 @@ class DaemonEngine:
         }
 
 
+def _record(now_s: float, vehicle: VehicleStatus, r: TickResult, link: dict[str, int]) -> dict[str, Any]:
+    """The flight-log record of a tick (finite numbers rounded to 1e-6, non-finite as None)."""
+    est = r.estimate
+    rec: dict[str, Any] = {
+        "t": round(now_s, 6),
+        "state": r.state.value,
+        "armed": vehicle.armed,
+        "guided": vehicle.guided,
+        "hb_age_s": _num(vehicle.heartbeat_age_s),
+        "pose_age_s": _num(vehicle.pose_age_s),
+        "target": {"status": est.status, "age_s": _num(est.age_s)}
+        if est.status == "uninitialised"
+        else {
+            "status": est.status,
+            "age_s": _num(est.age_s),
+            "pos_ned_m": _vec(est.pos_ned_m),
+            "heading_rad": _num(est.heading_rad),
+            "vel_ned_m_s": _vec(est.vel_ned_m_s),
+            "yaw_rate_rad_s": _num(est.yaw_rate_rad_s),
+            "cov_diag": _vec(np.diag(est.cov)) if est.cov.size else [],
+        },
+        "link": link,
+    }
+    if vehicle.pose is not None:
+        rec["vehicle"] = {"pos_ned_m": _vec(vehicle.pose.pos_ned_m), "heading_rad": _num(vehicle.pose.heading_rad)}
+    if r.step is not None:
+        s = r.step
+        rec["mpf"] = {
+            "gamma": _num(s.gamma),
+            "gamma_dot": _num(s.gamma_dot),
+            "g_err": _num(s.g_err),
+            "eta": _num(s.eta),
+            "e_v": _vec(s.e_v),
+            "e_norm_m": _num(s.e_norm_m),
+            "u_raw": _vec(s.u_raw),
+            "u_sat": _vec(s.u_cmd),
+            "u_sent": _vec(r.command) if r.command is not None else None,
+            "w_v": _vec(s.w_v),
+            "d_hat_body": _vec(s.d_hat_body),
+            "d_v_hat_ned_m_s": _vec(s.d_v_hat_ned_m_s),
+            "d_w_hat_rad_s": _num(s.d_w_hat_rad_s),
+            "p_d_ned_m": _vec(s.p_d_ned_m),
+        }
+    if r.override:
+        rec["override"] = r.override
+    if r.transition is not None:
+        rec["transition"] = {"from": r.transition.old.value, "to": r.transition.new.value, "reason": r.transition.reason}
+    return rec
+
+
 def _describe(msg: mav.MAVLink_message) -> str:
     if msg.get_type() == "COMMAND_LONG":
         if msg.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
@@ -258,8 +271,8 @@ def _describe(msg: mav.MAVLink_message) -> str:
 
 def _num(x: float) -> float | None:
     x = float(x)
-    return round(x, 6) if math.isfinite(x) else None
+    return round(x, 6) if x - x == 0.0 else None  # x - x is nan for nan and +-inf
 
 
 def _vec(a: np.ndarray) -> list[float | None]:
-    return [_num(v) for v in np.asarray(a, dtype=float).ravel()]
+    return [round(x, 6) if x - x == 0.0 else None for x in np.asarray(a, dtype=float).ravel().tolist()]

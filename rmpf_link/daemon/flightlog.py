@@ -33,6 +33,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+import orjson
+
 from rmpf_link import __version__
 
 FLIGHT_LOG_NAME = "flight.jsonl"
@@ -217,32 +219,20 @@ def _cut_torn_tail(path: Path) -> None:
 
 
 def _json_line(obj: Mapping[str, Any]) -> bytes:
-    try:
-        text = json.dumps(obj, separators=(",", ":"), allow_nan=False, default=_plain)
-    except ValueError:  # a non-finite number slipped through: strict JSON wants null
-        text = json.dumps(_finite(obj), separators=(",", ":"), allow_nan=False, default=_plain)
-    return text.encode() + b"\n"
+    """One strict JSON line (orjson: non-finite floats become null, numpy values plain numbers)."""
+    return orjson.dumps(obj, default=_plain, option=_ORJSON_OPTIONS)
+
+
+_ORJSON_OPTIONS = orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_NON_STR_KEYS | orjson.OPT_APPEND_NEWLINE
 
 
 def _plain(obj: Any) -> Any:
-    """numpy scalars and arrays (and other sequences) as plain JSON values."""
+    """Other sequences (sets) and array-likes as plain JSON values."""
     if hasattr(obj, "tolist"):
         return obj.tolist()
-    if isinstance(obj, (set, frozenset, tuple)):
-        return list(obj)
+    if isinstance(obj, (set, frozenset)):
+        return sorted(obj, key=repr)
     raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
-
-
-def _finite(obj: Any) -> Any:
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, Mapping):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    if hasattr(obj, "tolist"):
-        return _finite(obj.tolist())
-    return obj
 
 
 def read_flight_log(path: Path | str) -> tuple[dict[str, Any] | None, list[dict[str, Any]], list[dict[str, Any]]]:

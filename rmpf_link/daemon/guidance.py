@@ -154,10 +154,11 @@ class Guidance:
         if pose is None or est.status == "uninitialised":
             return None
         s = self.cfg.safety
-        r_t = float(np.linalg.norm(pose.pos_ned_m[:2] - est.pos_ned_m[:2]))
+        p, q = pose.pos_ned_m, est.pos_ned_m
+        r_t = math.hypot(p[0] - q[0], p[1] - q[1])
         if r_t > s.max_range_from_target_m:
             return f"range from target {r_t:.0f} m > {s.max_range_from_target_m:g} m"
-        r_o = float(np.linalg.norm(pose.pos_ned_m[:2]))
+        r_o = math.hypot(p[0], p[1])
         if r_o > s.max_range_from_origin_m:
             return f"range from origin {r_o:.0f} m > {s.max_range_from_origin_m:g} m"
         return None
@@ -165,7 +166,7 @@ class Guidance:
     def _standoff(self, u: Array, pose: VehiclePose, est: TargetEstimate) -> tuple[Array, str | None]:
         """Inside the minimum stand-off: steer away from the target instead of following the law."""
         away = pose.pos_ned_m[:2] - est.pos_ned_m[:2]
-        dist = float(np.linalg.norm(away))
+        dist = math.hypot(away[0], away[1])
         if dist >= self.cfg.safety.min_standoff_m:
             return u, None
         self.standoff_overrides += 1

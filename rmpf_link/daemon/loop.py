@@ -2,14 +2,23 @@
 
 Deadlines are absolute (``next = start + k * period``), so the rate does not drift; a tick
 that is late by more than a period skips the missed deadlines (counted in ``overruns``).
-Between deadlines the loop waits in ``select`` on the MAVLink and target file descriptors,
-so a target sample reaches the estimator as soon as it arrives, not at the next tick.
+
+Target samples are fused on arrival, on the thread that received them (Zenoh's callback
+thread, the UDP reader): :meth:`GuidanceLoop.on_target_datum` is the target link's sink and
+updates the estimator at once under the loop's lock, which every tick also holds. There is no
+hand-over queue and no wake-up of the loop thread between a sample and the estimator.
+
+MAVLink is drained, not waited on: the loop sleeps until the next deadline (at most
+``MAX_WAIT_S`` at a time, then drains the link so its socket buffer never fills at low rates),
+drains once more and ticks. A 50 Hz telemetry stream therefore costs no wake-ups of its own;
+the pose and heartbeat ages the tick sees are measured from the drain that received them
+(at most ``MAX_WAIT_S`` after the frame arrived, well inside the pose and heartbeat timeouts).
 The lateness of every tick against its deadline is recorded; summary.json reports p50, p99, max.
 """
 
 from __future__ import annotations
 
-import selectors
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
@@ -19,13 +28,7 @@ from rmpf_link.links.mavlink_transport import MavlinkTransport
 from rmpf_link.links.target_sources import SenderClockAnchor, sample_from_mavlink
 from rmpf_link.links.target_sub import TargetDatum
 
-
-class TargetSource(Protocol):
-    def fileno(self) -> int: ...  # readable when data may be waiting; -1 if none
-
-    def drain(self) -> list[TargetDatum]: ...  # never blocks
-
-    def close(self) -> None: ...
+MAX_WAIT_S = 0.05
 
 
 class LogSink(Protocol):
@@ -57,51 +60,65 @@ class LoopStats:
 
 
 class GuidanceLoop:
-    """Wires an engine to its links, a clock and a log; ``run_until(stop)`` is the real-time loop."""
+    """Wires an engine to the autopilot link, a clock and a log; ``run_until(stop)`` is the real-time loop.
+
+    ``wait(seconds)`` sleeps between deadlines (default ``clock.sleep``; the daemon passes its
+    stop event's ``wait`` so a signal ends the sleep at once). Open the target link with
+    :meth:`on_target_datum` as its sink.
+    """
 
     def __init__(
         self,
         engine: DaemonEngine,
         mavlink: MavlinkTransport,
-        target: TargetSource,
         clock: Clock,
         log: LogSink | None = None,
         on_event: Callable[[str], None] | None = None,
+        wait: Callable[[float], object] | None = None,
     ) -> None:
         self.engine = engine
         self.mavlink = mavlink
-        self.target = target
         self.clock = clock
         self.log = log
         self.on_event = on_event
+        self._wait = wait if wait is not None else clock.sleep
         self.period_s = 1.0 / engine.cfg.daemon.rate_hz
         self.stats = LoopStats()
         self.last_output: TickOutput | None = None
         self._anchor = SenderClockAnchor()
+        self._lock = threading.Lock()  # the engine is shared by the loop thread and the target link's thread
 
-    # ------------------------------------------------------------------ one step of work
+    # ------------------------------------------------------------------ inputs
+    def on_target_datum(self, d: TargetDatum) -> None:
+        """The target link's sink (any thread): validate and fuse the datum now."""
+        offset = self.clock.wall() - self.clock.monotonic()
+        with self._lock:
+            if d.wire is not None:
+                self.engine.on_target_bytes(d.wire, d.arrival_s, offset)
+            elif d.mavlink is not None:
+                t_unix = self._anchor.to_unix(d.mavlink.time_ms, d.arrival_s + offset)
+                sample = sample_from_mavlink(d.mavlink, t_unix, self.engine.guidance.last_target_heading_rad())
+                self.engine.on_target_sample(sample, d.arrival_s, offset, authenticated=d.mavlink.signed)
+
     def pump(self) -> None:
-        """Absorb everything that has arrived (MAVLink and target), without blocking."""
+        """Absorb every MAVLink frame that has arrived, without blocking."""
+        received = self.mavlink.recv()
+        if not received:
+            return
         now = self.clock.monotonic()
-        for msg, raw in self.mavlink.recv():
-            self.engine.on_mavlink(msg, now)
-            if self.log is not None:
-                self.log.log_mavlink(raw, self.clock.wall())
-        data = self.target.drain()
-        if data:
-            offset = self.clock.wall() - self.clock.monotonic()
-            for d in data:
-                if d.wire is not None:
-                    self.engine.on_target_bytes(d.wire, d.arrival_s, offset)
-                elif d.mavlink is not None:
-                    t_unix = self._anchor.to_unix(d.mavlink.time_ms, d.arrival_s + offset)
-                    sample = sample_from_mavlink(d.mavlink, t_unix, self.engine.guidance.last_target_heading_rad())
-                    self.engine.on_target_sample(sample, d.arrival_s, offset, authenticated=d.mavlink.signed)
+        with self._lock:
+            for msg, _raw in received:
+                self.engine.on_mavlink(msg, now)
+        if self.log is not None:
+            wall = self.clock.wall()
+            for _msg, raw in received:
+                self.log.log_mavlink(raw, wall)
 
     def tick(self) -> TickOutput:
         """One control tick at the current time: compute, send, log."""
         now = self.clock.monotonic()
-        out = self.engine.tick(now)
+        with self._lock:
+            out = self.engine.tick(now)
         wall = self.clock.wall()
         for msg in out.messages:
             raw = self.mavlink.send(msg)
@@ -120,35 +137,26 @@ class GuidanceLoop:
 
     # ------------------------------------------------------------------ real time
     def run_until(self, should_stop: Callable[[], bool]) -> None:
-        sel = selectors.DefaultSelector()
-        for src in (self.mavlink, self.target):
-            fd = src.fileno()
-            if fd is not None and fd >= 0:
-                sel.register(fd, selectors.EVENT_READ)
         start = self.clock.monotonic()
         k = 0
-        try:
-            while not should_stop():
-                deadline = start + k * self.period_s
-                while True:
-                    remaining = deadline - self.clock.monotonic()
-                    if remaining <= 0.0:
-                        break
-                    sel.select(min(remaining, 0.05) if sel.get_map() else min(remaining, 0.005))
-                    self.pump()
-                    if should_stop():
-                        return
-                now = self.clock.monotonic()
-                err = now - deadline
-                if len(self.stats.lateness_s) < self.stats.max_kept:
-                    self.stats.lateness_s.append(err)
-                self.pump()
-                self.tick()
-                k += 1
-                behind = int((self.clock.monotonic() - start) / self.period_s) - k
-                if behind > 0:
-                    self.stats.overruns += behind
-                    k += behind
-        finally:
-            sel.close()
-
+        while not should_stop():
+            deadline = start + k * self.period_s
+            while True:
+                remaining = deadline - self.clock.monotonic()
+                if remaining <= 0.0:
+                    break
+                self._wait(min(remaining, MAX_WAIT_S))
+                if should_stop():
+                    return
+                if deadline - self.clock.monotonic() > 0.0:
+                    self.pump()  # a drain between deadlines (low rates); the tick's own drain follows
+            now = self.clock.monotonic()
+            if len(self.stats.lateness_s) < self.stats.max_kept:
+                self.stats.lateness_s.append(now - deadline)
+            self.pump()
+            self.tick()
+            k += 1
+            behind = int((self.clock.monotonic() - start) / self.period_s) - k
+            if behind > 0:
+                self.stats.overruns += behind
+                k += behind

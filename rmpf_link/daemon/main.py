@@ -105,15 +105,15 @@ def run(args: argparse.Namespace) -> int:
     except (OSError, ValueError) as exc:  # pymavlink raises ValueError for a malformed connection string
         log.close()
         return _fail(f"--mavlink {cfg.autopilot_link.uri}: {exc}")
+    loop = GuidanceLoop(engine, mav_link, clock, log, on_event=lambda line: print(line, flush=True), wait=stop.wait)
     try:
-        target = open_target_source(cfg.target_link, clock, key=target_key)
+        target = open_target_source(cfg.target_link, clock, loop.on_target_datum, key=target_key)
     except (OSError, ValueError) as exc:
         mav_link.close()
         log.close()
         return _fail(f"--target {cfg.target_link.uri}: {exc}")
 
     status = StatusWriter(log_dir / "status.json")
-    loop = GuidanceLoop(engine, mav_link, target, clock, log, on_event=lambda line: print(line, flush=True))
     print(f"READY mavlink={cfg.autopilot_link.uri} target={cfg.target_link.uri} log={log_dir}", flush=True)
 
     def should_stop() -> bool:
@@ -130,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         summary = engine.summary(duration)
         summary["loop"] = loop.stats.summary()
         summary["autopilot"]["frames_rejected_signature"] = mav_link.rejected  # unsigned / wrong key / replayed
-        summary["target_link"] = target.stats()  # receive counters, queue_dropped (a flood overflowing the queue)
+        summary["target_link"] = target.stats()  # receive counters (received, delivered, sink_errors, ...)
         (log_dir / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
         status.write(clock.monotonic(), clock.wall(), engine, stopped=True)
         log.close()

@@ -104,19 +104,41 @@ class DepthFilter:
 
     def __init__(self, cfg: EstimatorConfig) -> None:
         self._q = cfg.process_var_pos
-        self._r = np.array([[cfg.meas_var_pos_m2]])
+        self._r_m2 = cfg.meas_var_pos_m2
         self._p0 = np.diag([cfg.init_std_pos_m**2, cfg.init_std_vel_m_s**2])
 
     def initial(self, z_m: float) -> FilterState:
         return np.array([z_m, 0.0]), self._p0
 
     def predict(self, s: FilterState, dt: float) -> FilterState:
-        F = np.array([[1.0, dt], [0.0, 1.0]])
-        Q = self._q * np.array([[0.25 * dt**4, 0.5 * dt**3], [0.5 * dt**3, dt**2]])
-        return kf_predict(s[0], s[1], F, Q)
+        """x = F x, P = F P F^T + Q with F = [[1, dt], [0, 1]], Q = q [[dt^4/4, dt^3/2], [dt^3/2, dt^2]].
+
+        Written out for the 2 x 2 case (it runs every tick; the tests hold it equal to
+        :func:`kf_predict`): P stays exactly symmetric by construction.
+        """
+        (z, vz), P = s[0].tolist(), s[1]
+        p00, p01, p11 = float(P[0, 0]), float(P[0, 1]), float(P[1, 1])
+        q, dt2 = self._q, dt * dt
+        a = p00 + 2.0 * dt * p01 + dt2 * p11 + 0.25 * q * dt2 * dt2
+        b = p01 + dt * p11 + 0.5 * q * dt2 * dt
+        c = p11 + q * dt2
+        return np.array([z + dt * vz, vz]), np.array([[a, b], [b, c]])
 
     def update(self, s: FilterState, z_m: float) -> FilterState:
-        return kf_update_leading(s[0], s[1], np.array([z_m]), self._r)
+        """:func:`kf_update_leading` (Joseph form) with H = [1 0], written out for the 2 x 2 case.
+
+        With S = p00 + r and K = [p00, p01] / S, the Joseph form (I - KH) P (I - KH)^T + K r K^T
+        reduces to p00' = p00 r / S, p01' = p01 r / S, p11' = p11 - p01^2 / S (the tests hold
+        it equal to filterpy's ``update``).
+        """
+        (z, vz), P = s[0].tolist(), s[1]
+        p00, p01, p11 = float(P[0, 0]), float(P[0, 1]), float(P[1, 1])
+        r = self._r_m2
+        s_inv = 1.0 / (p00 + r)
+        y = z_m - z
+        a, b = p00 * r * s_inv, p01 * r * s_inv
+        c = p11 - p01 * p01 * s_inv
+        return np.array([z + p00 * s_inv * y, vz + p01 * s_inv * y]), np.array([[a, b], [b, c]])
 
 
 class PlanarReadout(NamedTuple):

@@ -1,9 +1,10 @@
-"""The daemon's view of a target link: a queue its loop can ``select`` on.
+"""The daemon's side of a target link: a subscriber that hands each datum to the daemon's sink.
 
 The subscriber of :mod:`rmpf_link.links.target_sub` delivers each datum from its own thread
-(UDP reader, Zenoh callback); :class:`TargetSource` queues it and writes one byte to a
-socketpair, so the loop's ``select`` wakes at once and the estimator absorbs the sample on
-arrival. The queue is bounded (oldest dropped and counted) so a flood cannot grow memory.
+(UDP reader, Zenoh callback) straight to ``sink`` (the daemon loop's
+:meth:`~rmpf_link.daemon.loop.GuidanceLoop.on_target_datum`, which fuses it under the loop's
+lock), so the estimator absorbs a sample on arrival with no queue and no wake-up in between.
+A flood is bounded by the link itself: the kernel's socket buffer (UDP) or Zenoh's.
 
 MAVLink targets (FOLLOW_TARGET / GLOBAL_POSITION_INT) carry the sender's boot-time clock, not
 UNIX time: :class:`SenderClockAnchor` maps it onto the daemon's clock at the first message
@@ -13,17 +14,15 @@ duplicate checks still work on the sender's own timestamps.
 
 from __future__ import annotations
 
-import socket
 from dataclasses import dataclass
 from typing import Any
 
 from rmpf_link.codec.wire import FRAME_WGS84, TargetSample
 from rmpf_link.config import TargetLinkConfig
 from rmpf_link.links.zenoh_config import load_overrides
-from rmpf_link.links.target_sub import DatumQueue, MavlinkTargetPosition, TargetDatum, open_subscriber
+from rmpf_link.links.target_sub import MavlinkTargetPosition, Sink, open_subscriber
 from rmpf_link.links.target_uri import TargetUriError, parse_target_uri
 
-QUEUE_LENGTH = 64
 REBOOT_JUMP_S = 10.0
 
 __all__ = ["SenderClockAnchor", "TargetSource", "TargetUriError", "open_target_source", "parse_target_uri", "sample_from_mavlink"]
@@ -59,51 +58,22 @@ def sample_from_mavlink(pos: MavlinkTargetPosition, t_unix_s: float, heading_fal
 
 
 class TargetSource:
-    """A subscriber plus a wake-up socket and a bounded queue."""
+    """The subscriber of ``cfg.uri``, delivering to ``sink`` on its own thread."""
 
-    def __init__(self, cfg: TargetLinkConfig, monotonic: Any, mavlink_key: bytes | None = None, bus: Any = None) -> None:
-        self._queue = DatumQueue(maxlen=QUEUE_LENGTH)
-        self._rx, self._tx = socket.socketpair()
-        self._rx.setblocking(False)
-        self._tx.setblocking(False)
-
-        def sink(datum: TargetDatum) -> None:
-            self._queue(datum)
-            try:
-                self._tx.send(b"\0")
-            except (BlockingIOError, OSError):
-                pass  # the loop is already awake with bytes pending
-
+    def __init__(self, cfg: TargetLinkConfig, monotonic: Any, sink: Sink, mavlink_key: bytes | None = None, bus: Any = None) -> None:
         overrides = load_overrides(cfg.zenoh_config_file) if cfg.zenoh_config_file else None
         self.sub = open_subscriber(
             cfg.uri, sink, key_expr=cfg.key_expr, key=mavlink_key, clock=monotonic, bus=bus, zenoh_overrides=overrides
         )
 
-    @property
-    def dropped(self) -> int:
-        return self._queue.dropped
-
-    def fileno(self) -> int:
-        return self._rx.fileno()
-
-    def drain(self) -> list[TargetDatum]:
-        try:
-            while self._rx.recv(4096):
-                pass
-        except (BlockingIOError, OSError):
-            pass
-        return self._queue.drain()
-
     def stats(self) -> dict[str, Any]:
-        return {**self.sub.stats(), "queue_dropped": self._queue.dropped}
+        return self.sub.stats()
 
     def close(self) -> None:
         self.sub.close()
-        self._rx.close()
-        self._tx.close()
 
 
-def open_target_source(cfg: TargetLinkConfig, clock: Any, key: bytes | None = None, bus: Any = None) -> TargetSource:
+def open_target_source(cfg: TargetLinkConfig, clock: Any, sink: Sink, key: bytes | None = None, bus: Any = None) -> TargetSource:
     """Open the daemon's side of ``cfg.uri``; a MAVLink target link checks MAVLink 2 signatures with ``key``."""
     uri = parse_target_uri(cfg.uri)
-    return TargetSource(cfg, clock.monotonic, mavlink_key=key if uri.is_mavlink else None, bus=bus)
+    return TargetSource(cfg, clock.monotonic, sink, mavlink_key=key if uri.is_mavlink else None, bus=bus)

@@ -382,7 +382,8 @@ class UdpSubscriber:
 class ZenohSubscriber:
     """Subscribes to ``key_expr``: peer mode connecting to the source's locator, or client mode via a router.
 
-    Zenoh calls the sink on its own thread. In client mode with no router yet, opening is
+    Zenoh calls the sink on its receiving thread (:func:`~rmpf_link.links.zenoh_config.direct_callback`:
+    no hand-over to a Python thread in between). In client mode with no router yet, opening is
     retried in the background every ``retry_s`` (counted in ``open_failures``); peer mode
     re-dials by itself. :attr:`connected` is set once a session is open.
     """
@@ -441,7 +442,7 @@ class ZenohSubscriber:
                 session.close()
                 return True
             self._session = session
-            self._subscriber = session.declare_subscriber(self._key_expr, self._on_sample)
+            self._subscriber = session.declare_subscriber(self._key_expr, self._zc.direct_callback(self._on_sample))
         self.connected.set()
         return True
 

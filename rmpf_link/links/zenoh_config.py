@@ -10,7 +10,7 @@ The dict builders are pure; :func:`open_session` and :func:`open_router` open se
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import Any, Callable
 
 import zenoh
 
@@ -88,3 +88,13 @@ def open_session(config: dict[str, Any]) -> zenoh.Session:
 def open_router(locator: str) -> zenoh.Session:
     """A Zenoh router listening on ``locator`` (e.g. ``tcp/127.0.0.1:7460``); close() it when done."""
     return open_session(router_listen(locator))
+
+
+def direct_callback(fn: Callable[[Any], None]) -> Any:
+    """A subscriber handler running ``fn`` on Zenoh's receiving thread.
+
+    zenoh-python's default (``indirect=True``) queues each sample to a Python thread of its own,
+    one more thread hand-over (and wake-up) between the network and ``fn``. ``fn`` must be quick
+    and must not block: the receiving thread waits for it.
+    """
+    return zenoh.handlers.Callback(fn, indirect=False)
