@@ -138,6 +138,7 @@ class Child:
             argv, stdout=subprocess.PIPE, stderr=self._err, stdin=subprocess.DEVNULL, text=True, env=full_env
         )
         self.lines: list[str] = []
+        self._terminated = False
         self._cond = threading.Condition()
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
@@ -177,10 +178,16 @@ class Child:
         except OSError:
             return ""
 
+    def terminate(self) -> None:
+        """SIGTERM this child once (a second one could land while Python finalises, which exits -15)."""
+        if not self._terminated and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            self._terminated = True
+
     def stop(self, timeout_s: float = 10.0) -> int | None:
         """SIGTERM this child (only it), wait; SIGKILL it if it does not exit in time."""
         if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
+            self.terminate()
             try:
                 self.proc.wait(timeout_s)
             except subprocess.TimeoutExpired:
@@ -195,8 +202,7 @@ def stop_all(children: Iterable[Child]) -> None:
     """SIGTERM every child first (they shut down in parallel), then reap each."""
     kids = list(children)
     for c in kids:
-        if c.proc.poll() is None:
-            c.proc.send_signal(signal.SIGTERM)
+        c.terminate()
     for c in kids:
         c.stop()
 

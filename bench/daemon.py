@@ -182,12 +182,14 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
     clock = SystemClock()
     engine = DaemonEngine(cfg)
     absorbed: dict[int, tuple[float, float, float]] = {}
+    calls: list[tuple[bytes, float, float]] = []
     inner = engine.on_target_bytes
 
     def timed(payload: bytes, arrival_s: float, wall_minus_mono_s: float):
         entered = time.monotonic()
         verdict = inner(payload, arrival_s, wall_minus_mono_s)
         done = time.monotonic()
+        calls.append((payload, arrival_s, wall_minus_mono_s))
         if verdict.measurement is not None and verdict.measurement.seq is not None:
             absorbed[int(verdict.measurement.seq)] = (arrival_s, entered, done)
         return verdict
@@ -233,9 +235,28 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
         "callback_to_absorbed_ms": summary(done - arr, 1e3),
         "callback_to_engine_call_ms": summary(entered - arr, 1e3),
         "engine_on_target_bytes_ms": summary(done - entered, 1e3),
+        "baseline_on_target_bytes_back_to_back_ms": _back_to_back(cfg, calls),
         "loop_ticks": loop.stats.ticks,
         "machine_busy_cores_during_window": round((m1[0] - m0[0]) / (time.monotonic() - t_start), 3),
     }
+
+
+def _back_to_back(cfg: Any, calls: list[tuple[bytes, float, float]]) -> dict[str, Any]:
+    """The same samples through a fresh engine, one call right after the other (caches warm).
+
+    Beside ``engine_on_target_bytes_ms`` (each call after ~50 ms of idle, as samples arrive):
+    the same work, so the difference is what an idle CPU's cold caches cost on this machine.
+    """
+    from rmpf_link.daemon.engine import DaemonEngine
+
+    fresh = DaemonEngine(cfg)
+    took = []
+    for payload, arrival_s, offset in calls:
+        fresh.tick(arrival_s - 1e-3)  # the estimator is predicted to a tick before each sample, as in the loop
+        t0 = time.perf_counter()
+        fresh.on_target_bytes(payload, arrival_s, offset)
+        took.append(time.perf_counter() - t0)
+    return summary(np.array(took), 1e3)
 
 
 def run(quick: bool) -> Figures:

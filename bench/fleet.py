@@ -1,7 +1,7 @@
 """Fleet scale: N daemons (20; ``--quick`` 4), each with its own SITL vehicle, following one target via a router.
 
-Processes on loopback, ports picked at run time: ``rmpf-link router --listen`` (Zenoh router;
-``bench.peers router`` if that subcommand is missing), ``rmpf-sim target`` as a Zenoh client
+Processes on loopback, ports picked at run time: ``rmpf-link router --listen`` (Zenoh router),
+``rmpf-sim target`` as a Zenoh client
 publishing the paper loiter at 10 Hz, N ``rmpf-link run`` daemons at 10 Hz as Zenoh clients,
 each on its own MAVLink port with its vehicle's system id and path phase 2 pi i / N, and one
 ``bench.fleet_host`` process hosting the N vehicles (default telemetry rates). The window
@@ -12,7 +12,6 @@ ENGAGED ticks in the window (flight-log tick times), pooled; CPU: per daemon fro
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import tempfile
@@ -44,12 +43,6 @@ TARGET_HEADING_RAD = -math.pi / 2
 PATH_RADIUS_M = 20.0
 
 
-def _router_argv(locator: str) -> tuple[list[str], str]:
-    if importlib.util.find_spec("rmpf_link.links.router") is not None:
-        return cli("rmpf-link", "router", "--listen", locator), "rmpf-link router"
-    return [PYTHON, "-m", "bench.peers", "router", "--listen", locator], "bench.peers router (rmpf-link router missing)"
-
-
 def follower_config(i: int, n: int, mav_port: int) -> dict[str, Any]:
     """Vehicle i starts on its own phase of the path about the target's start pose."""
     phase = 2.0 * math.pi * i / n
@@ -76,9 +69,8 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
     uri = f"zenoh+client://{locator}"
     mav_ports = free_ports(n)
     children: list[Child] = []
-    router_argv, router_kind = _router_argv(locator)
     try:
-        router = Child("router", router_argv, work)
+        router = Child("router", cli("rmpf-link", "router", "--listen", locator), work)
         children.append(router)
         router.wait_line("READY", 30.0)
         tcfg = write_yaml(work / "target.yaml", {"target_sim": {"publish_rate_hz": 10.0}})
@@ -136,7 +128,7 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
     return {
         "followers": n,
         "window_s": window_s,
-        "router": router_kind,
+        "router": "rmpf-link router",
         "target_publish_rate_hz": 10.0,
         "daemon_rate_hz": 10.0,
         "pooled_abs_period_error_ms": summary(pooled, 1e3),

@@ -5,7 +5,6 @@
 * ``publish --listen LOCATOR --rate HZ --stamps FILE``: Zenoh peer publishing wire-format
   target samples (the paper loiter) on the target key; just before each ``put`` it reads
   ``time.monotonic()`` and, at SIGTERM, writes ``{seq: t_monotonic_s}`` as JSON to FILE;
-* ``router --listen LOCATOR``: a Zenoh router (used only if ``rmpf-link router`` is missing).
 
 All run until SIGTERM/SIGINT and exit 0.
 """
@@ -77,30 +76,18 @@ def publish(locator: str, rate_hz: float, stamps_path: str) -> int:
     return 0
 
 
-def router(locator: str) -> int:
-    stop = _stop_event()
-    session = zenoh_config.open_router(locator)
-    print(f"READY router={locator}", flush=True)
-    while not stop.wait(0.5):
-        pass
-    session.close()
-    return 0
-
-
 def main() -> int:
     p = argparse.ArgumentParser(prog="python -m bench.peers")
-    p.add_argument("kind", choices=["echo", "publish", "router"])
+    p.add_argument("kind", choices=["echo", "publish"])
     p.add_argument("--listen", required=True, help="Zenoh locator, e.g. tcp/127.0.0.1:PORT")
     p.add_argument("--rate", type=float, default=20.0, help="publish: samples per second")
     p.add_argument("--stamps", default="stamps.json", help="publish: where to write {seq: t_monotonic_s}")
     a = p.parse_args()
     if a.kind == "echo":
         return echo(a.listen)
-    if a.kind == "publish":
-        if not (a.rate > 0 and math.isfinite(a.rate)):
-            p.error("--rate must be > 0")
-        return publish(a.listen, a.rate, a.stamps)
-    return router(a.listen)
+    if not (a.rate > 0 and math.isfinite(a.rate)):
+        p.error("--rate must be > 0")
+    return publish(a.listen, a.rate, a.stamps)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,10 @@
 """Simulation speed: the lockstep world's real-time factor and the 100-run Monte Carlo of the paper scenario.
 
 * Lockstep: :class:`sim.lockstep.World` (SITL vehicle at 100 Hz, target simulator, the daemon's
-  engine at 10 Hz, MAVLink 2 packed and parsed for real over the in-memory loopback), the
-  vehicle starting near the target; simulated seconds per wall second over a window after
-  engagement. Beside it: the SITL vehicle and the target simulator alone (issue 3's figure: the
+  engine at 10 Hz; message objects across the loopback, ``codec=False``), the vehicle starting
+  near the target; simulated seconds per wall second over a window after engagement. Beside it:
+  the same with every MAVLink 2 frame packed and parsed (``codec=True``), the SITL vehicle and
+  the target simulator alone (issue 3's figure: the
   vehicle in GUIDED taking a 10 Hz setpoint as message objects, no daemon, no codec), the scalar
   paper scenario (``sim.scenario.run``: no codec, no daemon shell) and the floor set by the
   MAVLink codec (its per-call cost times the messages per simulated second).
@@ -66,9 +67,14 @@ def vehicle_and_target(sim_s: float) -> dict[str, Any]:
             "mode": vehicle.autopilot.mode_name}
 
 
-def lockstep(sim_s: float) -> dict[str, Any]:
+def lockstep(sim_s: float, codec: bool = False) -> dict[str, Any]:
+    """``World.run_until`` after engagement: simulated seconds per wall second.
+
+    ``codec=False`` (the headline): message objects cross the loopback; ``codec=True``: every
+    frame is packed and parsed by pymavlink, as in the fault and security tests.
+    """
     cfg = config_from_dict(NEAR, source="bench")
-    world = World(cfg)
+    world = World(cfg, codec=codec)
     world.run_until(20.0)  # engaged by then (nav ready, auto-engage)
     state0 = world.state
     sent0 = world.setpoints_received
@@ -76,6 +82,7 @@ def lockstep(sim_s: float) -> dict[str, Any]:
     world.run_until(20.0 + sim_s)
     wall = time.perf_counter() - t0
     return {
+        "codec": codec,
         "simulated_s": sim_s,
         "wall_s": round(wall, 4),
         "realtime_factor": round(sim_s / wall, 1),
@@ -91,7 +98,7 @@ def lockstep(sim_s: float) -> dict[str, Any]:
 def _messages_per_sim_s(sim_s: float) -> float:
     """MAVLink messages crossing the loopback per simulated second (both directions), counted on a short run."""
     cfg = config_from_dict(NEAR, source="bench")
-    world = World(cfg)
+    world = World(cfg, codec=True)
     world.run_until(20.0)
     counts = {"n": 0}
     for end in (world.companion, world.autopilot_end):
@@ -134,6 +141,7 @@ def monte_carlo(quick: bool) -> dict[str, Any]:
 def run(quick: bool, codec_us: float | None = None) -> Figures:
     sim_s = 20.0 if quick else 300.0
     ls = lockstep(sim_s)
+    ls_codec = lockstep(sim_s, codec=True)
     vt = vehicle_and_target(sim_s)
     msgs = _messages_per_sim_s(5.0 if quick else 60.0)
     mc = monte_carlo(quick)
@@ -142,6 +150,7 @@ def run(quick: bool, codec_us: float | None = None) -> Figures:
     detail: dict[str, Any] = {
         "lockstep_detail": {
             "as_is": ls,
+            "with_mavlink_codec": ls_codec,
             "vehicle_and_target_only": vt,
             "baseline_scalar_paper_scenario_realtime_factor": round(scen_rtf, 1),
             "mavlink_messages_per_sim_s": round(msgs, 2),

@@ -213,8 +213,12 @@ class World:
         """Advance one integration step; tick the daemon when its deadline is reached."""
         self._k += 1
         t = self._k * self.dt_s
+        self._arrive(t, self.vehicle.advance(t))
+
+    def _arrive(self, t: float, from_vehicle: list[mav.MAVLink_message]) -> None:
+        """At step time ``t``: the vehicle's messages, the target's deliveries, then the daemon's tick if due."""
         self.clock.now_s = t
-        self._to_daemon(self.vehicle.advance(t))
+        self._to_daemon(from_vehicle)
         records, due = self.target.advance(t, self.clock.wall() + self.target_clock_skew_s)
         if self.record:
             for r in records:
@@ -235,11 +239,37 @@ class World:
                 tr = self.vehicle.truth()
                 self.log.truth.append((t, tr.pos_ned_m, tr.heading_rad))
 
+    def _leap(self, t_end_s: float) -> None:
+        """Advance to the next step at which anything happens: the same run as :meth:`step` repeated.
+
+        Nothing reaches the daemon between the daemon's deadlines, the target's next sample or
+        delivery and the vehicle's next message, so the vehicle integrates straight to the first
+        of them (stopping early at a step that emits anything) and that step is handled as
+        :meth:`step` would.
+        """
+        dt = self.dt_s
+        k_next = min(
+            _first_step(t_end_s - 1e-9, dt),  # run_until's own end condition
+            _first_step(self._next_tick_s - 1e-9, dt),  # step ticks when t + 1e-9 >= deadline
+            _first_step(self.target.next_event_s(), dt),  # the target acts at the first step t >= its time
+        )
+        k_next = max(k_next, self._k + 1)
+        msgs = self.vehicle.advance(k_next * dt, stop_on_output=True)
+        self._k = round(self.vehicle.t_s / dt)
+        self._arrive(self._k * dt, msgs)
+
     def run_until(self, t_end_s: float, until: Callable[["World"], bool] | None = None) -> bool:
-        """Step to ``t_end_s``; with ``until``, stop early when it returns True (and return True)."""
+        """Step to ``t_end_s``; with ``until``, stop early when it returns True (and return True).
+
+        Without ``until`` the world leaps from event to event (:meth:`_leap`); with it, it steps
+        one integration step at a time so ``until`` sees every step.
+        """
         while self.clock.now_s < t_end_s - 1e-9:
+            if until is None:
+                self._leap(t_end_s)
+                continue
             self.step()
-            if until is not None and until(self):
+            if until(self):
                 return True
         return False
 
@@ -255,6 +285,18 @@ class World:
         p_d = laws.desired_point(np.array(tgt.pos_ned_m[:2]), rot2(tgt.heading_rad), g.path.position(g.controller.state.gamma))
         nose = laws.nose_point(np.array(tr.pos_ned_m[:2]), rot2(tr.heading_rad), g.params.epsilon_m[:2])
         return float(np.linalg.norm(nose - p_d)) if math.isfinite(p_d[0]) else math.nan
+
+
+def _first_step(t_s: float, dt_s: float) -> int:
+    """The first step k (time k * dt_s) with k * dt_s >= t_s."""
+    if not math.isfinite(t_s):
+        return 2**62
+    k = math.ceil(t_s / dt_s)
+    while k > 0 and (k - 1) * dt_s >= t_s:
+        k -= 1
+    while k * dt_s < t_s:
+        k += 1
+    return k
 
 
 def _text(raw: object) -> str:

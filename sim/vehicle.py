@@ -112,8 +112,12 @@ class Vehicle:
             m._timestamp = t
         return out
 
-    def advance(self, t_s: float) -> list[Msg]:
-        """Integrate up to ``t_s`` (whole steps of ``dt_s``); returns the messages emitted meanwhile."""
+    def advance(self, t_s: float, stop_on_output: bool = False) -> list[Msg]:
+        """Integrate up to ``t_s`` (whole steps of ``dt_s``); returns the messages emitted meanwhile.
+
+        ``stop_on_output``: stop after the first step that emits anything (so a caller can deliver
+        it at that step's time, as stepping one ``dt_s`` at a time would).
+        """
         out: list[Msg] = []
         ap = self.autopilot
         act = ap.actuation
@@ -156,6 +160,8 @@ class Vehicle:
                 for m in msgs:
                     m._timestamp = t
                 out.extend(msgs)
+            if stop_on_output and out:
+                break
         return out
 
     def truth(self) -> TruthSample:
