@@ -258,3 +258,16 @@ def test_world_without_the_codec_refuses_what_needs_bytes():
         w.inject_to_daemon(b"\xfd\x00")
     with pytest.raises(ValueError, match="codec"):
         w.inject_to_vehicle(b"\xfd\x00")
+
+
+@pytest.mark.parametrize("codec", [True, False])
+def test_leaping_from_event_to_event_is_the_same_run_as_stepping(codec):
+    """``run_until`` without ``until`` leaps between events; the run is identical to stepping."""
+    stepped, leapt = World(cfg(), record=True, codec=codec), World(cfg(), record=True, codec=codec)
+    stepped.run_until(45.0, until=lambda w: False)  # until: one integration step at a time
+    leapt.run_until(45.0)
+    assert leapt.clock.now_s == stepped.clock.now_s and leapt.state == stepped.state == "ENGAGED"
+    assert leapt.log.ticks == stepped.log.ticks and len(leapt.log.ticks) == 451
+    assert leapt.log.events == stepped.log.events and leapt.log.statustexts == stepped.log.statustexts
+    assert leapt.log.truth == stepped.log.truth and leapt.log.target_truth == stepped.log.target_truth
+    assert leapt.received_by_vehicle == stepped.received_by_vehicle
