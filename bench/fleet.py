@@ -107,7 +107,7 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
         usage = measure_window(pids, window_s)
         t_to = time.monotonic()
         for d in daemons:  # daemons first: each writes its summary
-            d.proc.send_signal(15)
+            d.terminate()  # all at once: they shut down in parallel
         exit_codes = [d.stop() for d in daemons]
     finally:
         stop_all(children)

@@ -14,10 +14,13 @@ drains once more and ticks. A 50 Hz telemetry stream therefore costs no wake-ups
 the pose and heartbeat ages the tick sees are measured from the drain that received them
 (at most ``MAX_WAIT_S`` after the frame arrived, well inside the pose and heartbeat timeouts).
 The lateness of every tick against its deadline is recorded; summary.json reports p50, p99, max.
+Before the first tick, everything allocated so far is frozen out of the cyclic garbage collector
+(``gc.freeze``): its full collections would otherwise pause the loop ~20 ms.
 """
 
 from __future__ import annotations
 
+import gc
 import threading
 from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
@@ -29,6 +32,7 @@ from rmpf_link.links.target_sources import SenderClockAnchor, sample_from_mavlin
 from rmpf_link.links.target_sub import TargetDatum
 
 MAX_WAIT_S = 0.05
+DEADLINE_SLACK_S = 1e-6  # a deadline this close counts as reached (no sub-microsecond sleeps)
 
 
 class LogSink(Protocol):
@@ -137,18 +141,22 @@ class GuidanceLoop:
 
     # ------------------------------------------------------------------ real time
     def run_until(self, should_stop: Callable[[], bool]) -> None:
+        # What start-up allocated (modules, config, links: ~90k objects) goes to the permanent
+        # generation, so a full collection during the loop scans only what the loop made since:
+        # a pause of ~0 ms instead of ~20 ms, which at 50 Hz is a missed deadline.
+        gc.freeze()
         start = self.clock.monotonic()
         k = 0
         while not should_stop():
             deadline = start + k * self.period_s
             while True:
                 remaining = deadline - self.clock.monotonic()
-                if remaining <= 0.0:
+                if remaining <= DEADLINE_SLACK_S:
                     break
                 self._wait(min(remaining, MAX_WAIT_S))
                 if should_stop():
                     return
-                if deadline - self.clock.monotonic() > 0.0:
+                if deadline - self.clock.monotonic() > DEADLINE_SLACK_S:
                     self.pump()  # a drain between deadlines (low rates); the tick's own drain follows
             now = self.clock.monotonic()
             if len(self.stats.lateness_s) < self.stats.max_kept:

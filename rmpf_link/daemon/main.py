@@ -9,9 +9,7 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
-import signal
 import sys
-import threading
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +21,7 @@ from rmpf_link.daemon.engine import DaemonEngine
 from rmpf_link.daemon.health import StatusWriter
 from rmpf_link.daemon.loop import GuidanceLoop
 from rmpf_link.feasibility import check_config
+from rmpf_link.stop_signals import StopSignals
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -81,10 +80,16 @@ def run(args: argparse.Namespace) -> int:
     log_dir = Path(args.log or cfg.daemon.log_dir or Path("rmpf-logs") / dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
     log_dir.mkdir(parents=True, exist_ok=True)
 
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = StopSignals()  # the handler only records the signal; the loop's sleep wakes on it at once
+    try:
+        return _serve(args, cfg, target_key, signing_key, log_dir, stop)
+    finally:
+        stop.restore()
 
+
+def _serve(
+    args: argparse.Namespace, cfg: Config, target_key: bytes | None, signing_key: bytes | None, log_dir: Path, stop: StopSignals
+) -> int:
     from rmpf_link.daemon.flightlog import FlightLog  # the I/O modules load only when running
     from rmpf_link.links.mavlink_transport import PymavlinkTransport
     from rmpf_link.links.target_sources import open_target_source
