@@ -63,7 +63,7 @@ UNITS = {
     "baseline_numpy_call_us": "us",
 }  # fmt: skip
 
-PACKAGES = ("rmpf-link", "numpy", "scipy", "filterpy", "pymavlink", "eclipse-zenoh", "PyYAML")
+PACKAGES = ("rmpf-link", "numpy", "scipy", "filterpy", "pymavlink", "eclipse-zenoh", "PyYAML", "orjson")
 FAMILIES = ("micro", "zenoh", "simspeed", "daemon", "fleet")
 
 

@@ -66,8 +66,8 @@ class LoopStats:
 class GuidanceLoop:
     """Wires an engine to the autopilot link, a clock and a log; ``run_until(stop)`` is the real-time loop.
 
-    ``wait(seconds)`` sleeps between deadlines (default ``clock.sleep``; the daemon passes its
-    stop event's ``wait`` so a signal ends the sleep at once). Open the target link with
+    ``wait(seconds)`` sleeps between deadlines (default ``clock.sleep``; the daemon passes
+    :meth:`~rmpf_link.stop_signals.StopSignals.wait`, so a stop signal ends the sleep at once). Open the target link with
     :meth:`on_target_datum` as its sink.
     """
 
