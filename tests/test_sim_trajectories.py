@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from rmpf_link.config import ConfigError, TargetSimConfig, config_from_dict
@@ -169,6 +169,8 @@ def test_stop_and_go_speed_profile_and_distance():
 def test_segment_trajectories_are_continuous_and_consistent(traj, t):
     h = 1e-6
     assert np.allclose(_pos(traj.at(t - h)), _pos(traj.at(t + h)), atol=1e-4)  # no jumps at boundaries
+    # a central difference across a boundary where the yaw rate steps measures the mean of the two rates
+    assume(traj.at(t - 1e-7).yaw_rate_rad_s == traj.at(t + 1e-7).yaw_rate_rad_s)
     _assert_derivatives(traj, t, h=1e-7, atol=1e-3)
 
 
