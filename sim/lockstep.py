@@ -89,7 +89,6 @@ class World:
             self.autopilot_end.setup_signing(signing_key, self.clock.wall())
         self.period_s = 1.0 / cfg.daemon.rate_hz
         self.dt_s = 1.0 / cfg.vehicle_sim.integration_hz
-        self._k = 0
         self._next_tick_s = 0.0
         self.target_link_up = True
         self.autopilot_link_up = True
@@ -211,9 +210,8 @@ class World:
 
     def step(self) -> None:
         """Advance one integration step; tick the daemon when its deadline is reached."""
-        self._k += 1
-        t = self._k * self.dt_s
-        self._arrive(t, self.vehicle.advance(t))
+        msgs = self.vehicle.advance((self.vehicle.steps + 1) * self.dt_s)
+        self._arrive(self.vehicle.t_s, msgs)
 
     def _arrive(self, t: float, from_vehicle: list[mav.MAVLink_message]) -> None:
         """At step time ``t``: the vehicle's messages, the target's deliveries, then the daemon's tick if due."""
@@ -253,10 +251,9 @@ class World:
             _first_step(self._next_tick_s - 1e-9, dt),  # step ticks when t + 1e-9 >= deadline
             _first_step(self.target.next_event_s(), dt),  # the target acts at the first step t >= its time
         )
-        k_next = max(k_next, self._k + 1)
+        k_next = max(k_next, self.vehicle.steps + 1)
         msgs = self.vehicle.advance(k_next * dt, stop_on_output=True)
-        self._k = round(self.vehicle.t_s / dt)
-        self._arrive(self._k * dt, msgs)
+        self._arrive(self.vehicle.t_s, msgs)
 
     def run_until(self, t_end_s: float, until: Callable[["World"], bool] | None = None) -> bool:
         """Step to ``t_end_s``; with ``until``, stop early when it returns True (and return True).

@@ -63,13 +63,10 @@ class TickOutput:
     result: TickResult
     log_lines: list[str]  # human-readable events (transitions, engage)
     build_record: Callable[[], dict[str, Any]] = field(repr=False)
-    _record: dict[str, Any] | None = field(default=None, repr=False)
 
-    @property
+    @functools.cached_property
     def record(self) -> dict[str, Any]:
-        if self._record is None:
-            self._record = self.build_record()
-        return self._record
+        return self.build_record()
 
 
 class DaemonEngine:

@@ -2,7 +2,7 @@
 
 Both expose the same small protocol: ``send(msg)`` (packs with this end's system/component
 ids, sequence and signing; returns the raw bytes), ``recv() -> list[(msg, raw)]`` (never
-blocks), ``fileno()`` (for ``select``; -1 when there is none) and ``close()``. Frames that fail
+blocks) and ``close()``. Frames that fail
 the signature check are counted in ``rejected`` and never returned.
 """
 
@@ -17,7 +17,7 @@ import hashlib  # noqa: E402
 import hmac  # noqa: E402
 import types  # noqa: E402
 from collections import deque  # noqa: E402
-from typing import Protocol  # noqa: E402
+from typing import Iterable, Protocol  # noqa: E402
 
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
@@ -31,8 +31,6 @@ class MavlinkTransport(Protocol):
     def send(self, msg: mav.MAVLink_message) -> bytes: ...
 
     def recv(self) -> list[tuple[mav.MAVLink_message, bytes]]: ...
-
-    def fileno(self) -> int: ...
 
     def close(self) -> None: ...
 
@@ -71,6 +69,18 @@ def signing_timestamp(unix_s: float) -> int:
     return int(max(unix_s - SIGNING_EPOCH_UNIX_S, 0.0) * 100_000)
 
 
+def _keep_frames(msgs: Iterable[mav.MAVLink_message], out: list[tuple[mav.MAVLink_message, bytes]]) -> int:
+    """Append each parsed message with its raw frame to ``out``, dropping BAD_DATA; returns how many
+    of those failed the signature check (counted in ``rejected``)."""
+    rejected = 0
+    for msg in msgs:
+        if msg.get_type() == "BAD_DATA":
+            rejected += "signature" in str(getattr(msg, "reason", "")).lower()
+            continue
+        out.append((msg, bytes(msg.get_msgbuf())))
+    return rejected
+
+
 class PymavlinkTransport:
     """A pymavlink connection (``udpin:``, ``udpout:``, ``tcp:``, ``tcpin:``, serial ...)."""
 
@@ -102,20 +112,12 @@ class PymavlinkTransport:
         return bytes(msg.get_msgbuf())
 
     def recv(self) -> list[tuple[mav.MAVLink_message, bytes]]:
-        if isinstance(self.conn, mavutil.mavudp):
-            return self._recv_datagrams()
-        out = []
-        while True:
-            msg = self.conn.recv_match(blocking=False)
-            if msg is None:
-                return out
-            self._keep(msg, out)
+        """Every frame that has arrived: what the connection's own ``recv`` reads (a UDP datagram, the
+        bytes a TCP or serial stream holds) through the codec's ``parse_buffer``, until nothing is left.
 
-    def _recv_datagrams(self) -> list[tuple[mav.MAVLink_message, bytes]]:
-        """UDP: each waiting datagram through the codec's ``parse_buffer`` (~40 % cheaper per frame).
-
-        ``mavudp.recv`` still reads the socket, so ``udpin:`` learns its peers as before; skipped
-        is only mavutil's per-message bookkeeping (its ``messages`` cache), which nothing here reads.
+        ``recv`` still reads the port, so ``udpin:`` learns its peers and ``tcp:`` reconnects as
+        before; skipped is only mavutil's per-message bookkeeping (``recv_match``: its ``messages``
+        cache, which nothing here reads), ~40 % of the cost of a frame.
         """
         out: list[tuple[mav.MAVLink_message, bytes]] = []
         conn = self.conn
@@ -123,22 +125,7 @@ class PymavlinkTransport:
             data = conn.recv()
             if not data:
                 return out
-            for msg in conn.mav.parse_buffer(data) or ():
-                self._keep(msg, out)
-
-    def _keep(self, msg: mav.MAVLink_message, out: list[tuple[mav.MAVLink_message, bytes]]) -> None:
-        if msg.get_type() == "BAD_DATA":
-            if "signature" in str(getattr(msg, "reason", "")).lower():
-                self.rejected += 1
-            return
-        out.append((msg, bytes(msg.get_msgbuf())))
-
-    def fileno(self) -> int:
-        port = getattr(self.conn, "port", None)
-        try:
-            return port.fileno() if port is not None else self.conn.fd
-        except (AttributeError, OSError, ValueError):
-            return -1
+            self.rejected += _keep_frames(conn.mav.parse_buffer(data) or (), out)
 
     def close(self) -> None:
         self.conn.close()
@@ -182,17 +169,8 @@ class LoopbackEnd:
     def recv(self) -> list[tuple[mav.MAVLink_message, bytes]]:
         out = []
         while self._inbox:
-            data = self._inbox.popleft()
-            for msg in self.mav.parse_buffer(data) or []:
-                if msg.get_type() == "BAD_DATA":
-                    if "signature" in str(getattr(msg, "reason", "")).lower():
-                        self.rejected += 1
-                    continue
-                out.append((msg, bytes(msg.get_msgbuf())))
+            self.rejected += _keep_frames(self.mav.parse_buffer(self._inbox.popleft()) or (), out)
         return out
-
-    def fileno(self) -> int:
-        return -1
 
     def close(self) -> None:
         self._inbox.clear()

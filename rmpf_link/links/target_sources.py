@@ -20,12 +20,12 @@ from typing import Any
 from rmpf_link.codec.wire import FRAME_WGS84, TargetSample
 from rmpf_link.config import TargetLinkConfig
 from rmpf_link.links.zenoh_config import load_overrides
-from rmpf_link.links.target_sub import MavlinkTargetPosition, Sink, open_subscriber
+from rmpf_link.links.target_sub import MavlinkTargetPosition, Sink, TargetSubscriber, open_subscriber
 from rmpf_link.links.target_uri import TargetUriError, parse_target_uri
 
 REBOOT_JUMP_S = 10.0
 
-__all__ = ["SenderClockAnchor", "TargetSource", "TargetUriError", "open_target_source", "parse_target_uri", "sample_from_mavlink"]
+__all__ = ["SenderClockAnchor", "TargetUriError", "open_target_source", "parse_target_uri", "sample_from_mavlink"]
 
 
 @dataclass
@@ -57,23 +57,15 @@ def sample_from_mavlink(pos: MavlinkTargetPosition, t_unix_s: float, heading_fal
     )
 
 
-class TargetSource:
-    """The subscriber of ``cfg.uri``, delivering to ``sink`` on its own thread."""
+def open_target_source(cfg: TargetLinkConfig, clock: Any, sink: Sink, key: bytes | None = None, bus: Any = None) -> TargetSubscriber:
+    """Open the daemon's side of ``cfg.uri``, delivering to ``sink`` on the link's own thread.
 
-    def __init__(self, cfg: TargetLinkConfig, monotonic: Any, sink: Sink, mavlink_key: bytes | None = None, bus: Any = None) -> None:
-        overrides = load_overrides(cfg.zenoh_config_file) if cfg.zenoh_config_file else None
-        self.sub = open_subscriber(
-            cfg.uri, sink, key_expr=cfg.key_expr, key=mavlink_key, clock=monotonic, bus=bus, zenoh_overrides=overrides
-        )
-
-    def stats(self) -> dict[str, Any]:
-        return self.sub.stats()
-
-    def close(self) -> None:
-        self.sub.close()
-
-
-def open_target_source(cfg: TargetLinkConfig, clock: Any, sink: Sink, key: bytes | None = None, bus: Any = None) -> TargetSource:
-    """Open the daemon's side of ``cfg.uri``; a MAVLink target link checks MAVLink 2 signatures with ``key``."""
+    A MAVLink target link checks MAVLink 2 signatures with ``key``; ``target_link.zenoh_config_file``
+    is merged into a Zenoh session's config.
+    """
     uri = parse_target_uri(cfg.uri)
-    return TargetSource(cfg, clock.monotonic, sink, mavlink_key=key if uri.is_mavlink else None, bus=bus)
+    overrides = load_overrides(cfg.zenoh_config_file) if cfg.zenoh_config_file else None
+    return open_subscriber(
+        uri, sink, key_expr=cfg.key_expr, key=key if uri.is_mavlink else None, clock=clock.monotonic, bus=bus,
+        zenoh_overrides=overrides,
+    )  # fmt: skip
