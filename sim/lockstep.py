@@ -82,13 +82,13 @@ class World:
         self._wire = {"to_vehicle": to_vehicle, "to_daemon": to_daemon}
         self.companion = LoopbackEnd(to_daemon, to_vehicle, *ids)
         self.autopilot_end = LoopbackEnd(to_vehicle, to_daemon, cfg.vehicle_sim.system_id, cfg.vehicle_sim.component_id)
-        self._ids = {"to_vehicle": ids, "to_daemon": (cfg.vehicle_sim.system_id, cfg.vehicle_sim.component_id)}
         self._chunks: dict[int, list[str]] = {}  # STATUSTEXT id -> chunks so far (MAVLink 2 long texts)
         if signing_key is not None:
             self.companion.setup_signing(signing_key, self.clock.wall())
             self.autopilot_end.setup_signing(signing_key, self.clock.wall())
         self.period_s = 1.0 / cfg.daemon.rate_hz
         self.dt_s = 1.0 / cfg.vehicle_sim.integration_hz
+        self._k = 0  # the world's own step count (a test may swap in a rebooted vehicle)
         self._next_tick_s = 0.0
         self.target_link_up = True
         self.autopilot_link_up = True
@@ -114,7 +114,7 @@ class World:
             self._send(self.autopilot_end, kept, "to_daemon")
             self._daemon_receives()
         else:
-            self._daemon_gets(self._stamped(kept, "to_daemon"))
+            self._daemon_gets(_stamped(kept, self.autopilot_end))
 
     def _daemon_receives(self) -> None:
         self._daemon_gets([msg for msg, _raw in self.companion.recv()])
@@ -133,7 +133,7 @@ class World:
             self._send(self.companion, msgs, "to_vehicle")
             self._vehicle_receives()
         else:
-            self._vehicle_gets(self._stamped(msgs, "to_vehicle"))
+            self._vehicle_gets(_stamped(msgs, self.companion))
 
     def _vehicle_receives(self) -> None:
         self._vehicle_gets([msg for msg, _raw in self.autopilot_end.recv()])
@@ -156,13 +156,6 @@ class World:
             raw = end.send(m)
             if self.wiretap is not None:
                 self.wiretap.append((direction, raw))
-
-    def _stamped(self, msgs: list[mav.MAVLink_message], direction: str) -> list[mav.MAVLink_message]:
-        """Without the codec: give each message its sender's ids, as parsing its frame would."""
-        system, component = self._ids[direction]
-        for m in msgs:
-            m._header = mav.MAVLink_header(m.id, srcSystem=system, srcComponent=component)
-        return msgs
 
     def _log_statustext(self, now: float, msg: mav.MAVLink_message) -> None:
         """Reassemble MAVLink 2 chunked STATUSTEXT (same non-zero ``id``; a chunk < 50 bytes ends it)."""
@@ -210,8 +203,9 @@ class World:
 
     def step(self) -> None:
         """Advance one integration step; tick the daemon when its deadline is reached."""
-        msgs = self.vehicle.advance((self.vehicle.steps + 1) * self.dt_s)
-        self._arrive(self.vehicle.t_s, msgs)
+        self._k += 1
+        t = self._k * self.dt_s
+        self._arrive(t, self.vehicle.advance(t))
 
     def _arrive(self, t: float, from_vehicle: list[mav.MAVLink_message]) -> None:
         """At step time ``t``: the vehicle's messages, the target's deliveries, then the daemon's tick if due."""
@@ -251,9 +245,10 @@ class World:
             _first_step(self._next_tick_s - 1e-9, dt),  # step ticks when t + 1e-9 >= deadline
             _first_step(self.target.next_event_s(), dt),  # the target acts at the first step t >= its time
         )
-        k_next = max(k_next, self.vehicle.steps + 1)
+        k_next = max(k_next, self._k + 1)
         msgs = self.vehicle.advance(k_next * dt, stop_on_output=True)
-        self._arrive(self.vehicle.t_s, msgs)
+        self._k = round(self.vehicle.t_s / dt)  # where it stopped (the vehicle may be a rebooted one with t0 > 0)
+        self._arrive(self._k * dt, msgs)
 
     def run_until(self, t_end_s: float, until: Callable[["World"], bool] | None = None) -> bool:
         """Step to ``t_end_s``; with ``until``, stop early when it returns True (and return True).
@@ -282,6 +277,14 @@ class World:
         p_d = laws.desired_point(np.array(tgt.pos_ned_m[:2]), rot2(tgt.heading_rad), g.path.position(g.controller.state.gamma))
         nose = laws.nose_point(np.array(tr.pos_ned_m[:2]), rot2(tr.heading_rad), g.params.epsilon_m[:2])
         return float(np.linalg.norm(nose - p_d)) if math.isfinite(p_d[0]) else math.nan
+
+
+def _stamped(msgs: list[mav.MAVLink_message], sender: LoopbackEnd) -> list[mav.MAVLink_message]:
+    """Without the codec: give each message its sender's ids, as parsing its frame would."""
+    system, component = sender.mav.srcSystem, sender.mav.srcComponent
+    for m in msgs:
+        m._header = mav.MAVLink_header(m.id, srcSystem=system, srcComponent=component)
+    return msgs
 
 
 def _first_step(t_s: float, dt_s: float) -> int:

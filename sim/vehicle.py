@@ -164,11 +164,6 @@ class Vehicle:
                 break
         return out
 
-    @property
-    def steps(self) -> int:
-        """Integration steps taken since ``t0_s`` (``t_s = t0_s + steps * dt_s``)."""
-        return self._k
-
     def truth(self) -> TruthSample:
         """Ground truth now."""
         nav, d, ap = self.nav, self.disturbance.current, self.autopilot
