@@ -92,6 +92,12 @@ daemon:
   pose_timeout_s: 1.0
   engage_retry_s: 2.0
   body_frame_3d: integrated
+vehicle:
+  steering: auto
+  full_authority_speed_m_s: 1.0
+  steerage_speed_m_s: 0.5
+  height_gain_1_s: 0.5
+  vertical_speed_max_m_s: 1.0
 vehicle_sim:
   plant: boat
   dialect: ardupilot
@@ -103,6 +109,7 @@ vehicle_sim:
   vertical_speed_max_m_s: 1.0
   yaw_rate_max_rad_s: 0.6
   boat_full_authority_speed_m_s: 1.0
+  boat_authority_max: 0.97
   current_ned_m_s: [0.1, 0.1]
   current_varying_sigma_m_s: 0.0
   current_varying_tau_s: 300.0
@@ -119,6 +126,8 @@ vehicle_sim:
   initial_heading_rad: 0.0
   integration_hz: 100.0
   nav_ready_s: 3.0
+  guided_ready_s: 0.0
+  arm_requires_position: true
   wp_speed_m_s: 2.5
   guided_timeout_s: 3.0
   timeout_action: hold_position

@@ -2,26 +2,33 @@
 
 Three dialects (REFERENCE section 3), chosen by ``VehicleSimConfig.dialect``:
 
-* ``ardupilot`` -- ArduPilot Rover, boat frame: modes MANUAL 0, ACRO 1, STEERING 3, HOLD 4,
-  LOITER 5, GUIDED 15; SET_POSITION_TARGET_LOCAL_NED in GUIDED read as Rover does
-  (speed = |(vx, vy)| with the sign of vx, turn rate = yaw_rate, capped at WP_SPEED);
-  GUID_TIMEOUT 3 s -> "target not received last 3secs, stopping" and station-keeping.
+* ``ardupilot`` -- ArduPilot Rover (boat frame, or a skid-steer rover for plant ``unicycle``):
+  modes MANUAL 0, ACRO 1, STEERING 3, HOLD 4, LOITER 5, GUIDED 15; SET_POSITION_TARGET_LOCAL_NED
+  in GUIDED read as Rover does (speed = |(vx, vy)| with the sign of vx, turn rate = yaw_rate,
+  capped at WP_SPEED); GUID_TIMEOUT 3 s -> "target not received last 3secs, stopping" and
+  station-keeping.
 * ``px4`` -- PX4 boat: OFFBOARD (custom_mode 6 << 16) only after a setpoint stream of
   ``px4_offboard_min_stream_s``; frames LOCAL_NED (a true NED velocity vector: the boat
   tracks its course and magnitude) and BODY_NED (vx forward, yaw_rate); COM_OF_LOSS_T
-  failsafe to Hold.
+  failsafe to Hold. With plant ``multicopter``, a PX4 quadrotor: the same modes, setpoint
+  fields read one by one as PX4's trajectory setpoint (an ignored field is uncontrolled).
 * ``ned_velocity`` -- an ArduSub-like ROV (MAV_TYPE_SUBMARINE): modes STABILIZE 0,
   ALT_HOLD 2, GUIDED 4, POSHOLD 16, MANUAL 19; a LOCAL_NED velocity vector + yaw rate
   tracked directly in 3D, setpoint groups as ArduPilot's Copter/Sub read them.
 
-Common: HEARTBEAT, SYS_STATUS (GPS/AHRS/pre-arm bits healthy once navigation is ready),
-GLOBAL_POSITION_INT, LOCAL_POSITION_NED (after the EKF origin), ATTITUDE, VFR_HUD,
-HOME_POSITION, GPS_GLOBAL_ORIGIN, AUTOPILOT_VERSION, STATUSTEXT; stream rates from
+Common: HEARTBEAT (MAV_TYPE from the plant), SYS_STATUS (GPS/AHRS/pre-arm bits healthy once
+navigation is ready), GLOBAL_POSITION_INT, LOCAL_POSITION_NED (after the EKF origin), ATTITUDE,
+VFR_HUD, HOME_POSITION, GPS_GLOBAL_ORIGIN, AUTOPILOT_VERSION, STATUSTEXT; stream rates from
 SET_MESSAGE_INTERVAL (511) and REQUEST_DATA_STREAM; MAV_CMD_REQUEST_MESSAGE (512),
-REQUEST_AUTOPILOT_CAPABILITIES (520); a COMMAND_ACK for every COMMAND_LONG/COMMAND_INT;
-arming refused until navigation is ready (force 21196 excepted); ArduPilot's mode-change
-quirk (ACK 0, "Flight mode change failed", mode unchanged); unsigned or badly signed
-messages rejected and counted when signing is required.
+REQUEST_AUTOPILOT_CAPABILITIES (520); a COMMAND_ACK for every COMMAND_LONG/COMMAND_INT; the
+parameter protocol (PARAM_REQUEST_READ by name or index, PARAM_REQUEST_LIST -> PARAM_VALUE;
+unknown names unanswered, as ArduPilot) over a small read-only set per dialect and plant;
+arming refused until navigation is ready (force 21196 excepted; with ``arm_requires_position``
+False it arms in MANUAL and the like, as ArduSub); the position modes refused until navigation is ready and
+``guided_ready_s`` after boot: Rover's quirk (ACK 0, "Flight mode change failed", mode
+unchanged), ArduSub's ACK FAILED with "Mode change failed: GUIDED requires position", PX4's
+TEMPORARILY_REJECTED; unsigned or badly signed messages rejected and counted when signing is
+required.
 
 The caller passes the time (seconds, any monotonic origin) and the vehicle's navigation
 state with every call; the autopilot decides the plant command (:class:`Actuation`).
@@ -30,6 +37,7 @@ state with every call; the autopilot decides the plant command (:class:`Actuatio
 from __future__ import annotations
 
 import math
+import struct
 from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -111,6 +119,29 @@ PX4_POSCTL = 3 << 16
 PX4_OFFBOARD = 6 << 16
 PX4_HOLD = (4 << 16) | (3 << 24)  # AUTO / LOITER
 
+# HEARTBEAT type by plant: the unicycle is a skid-steer rover (it pivots), the boat steers with a rudder
+MAV_TYPE_OF_PLANT = {
+    "boat": mav.MAV_TYPE_SURFACE_BOAT,
+    "unicycle": mav.MAV_TYPE_GROUND_ROVER,
+    "ned3d": mav.MAV_TYPE_SUBMARINE,
+    "multicopter": mav.MAV_TYPE_QUADROTOR,
+}
+
+# parameters: name -> (value, MAV_PARAM_TYPE), in the order PARAM_REQUEST_LIST sends them
+ParamTable = dict[str, tuple[float, int]]
+PARAM_INT8 = mav.MAV_PARAM_TYPE_INT8
+PARAM_INT16 = mav.MAV_PARAM_TYPE_INT16
+PARAM_INT32 = mav.MAV_PARAM_TYPE_INT32
+PARAM_REAL32 = mav.MAV_PARAM_TYPE_REAL32
+SERVO_OUTPUTS = 16
+# ArduPilot FRAME_CLASS and SERVOn_FUNCTION values
+FRAME_CLASS_ROVER = 1
+FRAME_CLASS_BOAT = 2
+SERVO_GROUND_STEERING = 26
+SERVO_THROTTLE = 70
+SERVO_THROTTLE_LEFT = 73
+SERVO_THROTTLE_RIGHT = 74
+
 
 def wrap_angle_rad(angle_rad: float) -> float:
     """Wrap to [-pi, pi)."""
@@ -125,6 +156,16 @@ def version_word(major: int, minor: int, patch: int) -> int:
 def is_signed_frame(raw: bytes | bytearray) -> bool:
     """True if a raw MAVLink 2 frame carries a signature (incompat flag bit 0)."""
     return len(raw) > 2 and raw[0] == 0xFD and bool(raw[2] & mav.MAVLINK_IFLAG_SIGNED)
+
+
+def servo_functions(assigned: dict[int, int]) -> ParamTable:
+    """ArduPilot's SERVO1..16_FUNCTION (INT16): the ``assigned`` output -> function, 0 (disabled) elsewhere."""
+    return {f"SERVO{n}_FUNCTION": (float(assigned.get(n, 0)), PARAM_INT16) for n in range(1, SERVO_OUTPUTS + 1)}
+
+
+def bytewise_float(value: int) -> float:
+    """An integer parameter as PX4 sends it in PARAM_VALUE (PARAM_ENCODE_BYTEWISE): its int32 bytes read as a float32."""
+    return struct.unpack("<f", struct.pack("<i", value))[0]
 
 
 # ----------------------------------------------------------------------------- state shared with the vehicle
@@ -201,6 +242,39 @@ def velocity_to_point(
     return vn, ve, clip(vd, -vertical_max_m_s, vertical_max_m_s)
 
 
+def stopping_point(nav: NavState, tau_speed_s: float) -> tuple[float, float, float]:
+    """Where a vehicle with a first-order velocity lag stops: p + v tau (v over ground), NED."""
+    return (
+        nav.north_m + tau_speed_s * nav.vel_n_m_s,
+        nav.east_m + tau_speed_s * nav.vel_e_m_s,
+        nav.down_m + tau_speed_s * nav.vel_d_m_s,
+    )
+
+
+def track_position_velocity(
+    nav: NavState,
+    pos: tuple[float, float, float],
+    vel: tuple[float, float, float],
+    speed_max_m_s: float,
+    vertical_max_m_s: float,
+) -> tuple[float, float, float]:
+    """NED velocity command from a PX4-style trajectory setpoint, NaN = uncontrolled, per axis.
+
+    v_i = vel_i (0 if NaN) + k_p (pos_i - p_i) (where pos_i is finite): a position is held with
+    the velocity as feed-forward, a velocity alone is tracked as such. The horizontal part is
+    scaled down to ``speed_max``, the vertical clipped.
+    """
+    here = (nav.north_m, nav.east_m, nav.down_m)
+    cmd = [
+        (0.0 if math.isnan(v) else v) + (0.0 if math.isnan(p) else POSITION_GAIN_1_S * (p - x))
+        for p, v, x in zip(pos, vel, here)
+    ]
+    h = math.hypot(cmd[0], cmd[1])
+    if h > speed_max_m_s:
+        cmd[0], cmd[1] = cmd[0] * speed_max_m_s / h, cmd[1] * speed_max_m_s / h
+    return cmd[0], cmd[1], clip(cmd[2], -vertical_max_m_s, vertical_max_m_s)
+
+
 class StationKeeper:
     """Hold a planar vehicle near a point, as Rover's loiter: drift while within the radius, drive back when out.
 
@@ -242,16 +316,16 @@ class Autopilot:
     Public: :meth:`handle` (one incoming message -> replies), :meth:`update` (every control
     step: events, timeouts, the plant command in :attr:`actuation`), :meth:`telemetry`
     (when ``t_s >= next_telemetry_s``: the streams due), and the state ``armed``,
-    ``custom_mode``, ``mode_name``, ``counters``, ``last_setpoint``.
+    ``custom_mode``, ``mode_name``, ``mav_type``, ``params``, ``counters``, ``last_setpoint``.
     """
 
-    mav_type = mav.MAV_TYPE_SURFACE_BOAT
     mav_autopilot = mav.MAV_AUTOPILOT_ARDUPILOTMEGA
     modes: dict[int, str] = {}
     position_modes: frozenset[int] = frozenset()
     autopilot_modes: frozenset[int] = frozenset()  # reported with MAV_MODE_FLAG_GUIDED_ENABLED
     initial_mode = 0
     sw_version = version_word(4, 7, 0)
+    param_encoding = mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST  # integer values sent as floats
 
     def __init__(self, cfg: VehicleSimConfig, t0_s: float, signing_required: bool = False) -> None:
         self.cfg = cfg
@@ -261,6 +335,10 @@ class Autopilot:
         self.signing_required = signing_required
         self.origin = GeoOrigin(cfg.home_lat_deg, cfg.home_lon_deg, cfg.home_alt_m)
         self._origin_int = (int(round(cfg.home_lat_deg * 1e7)), int(round(cfg.home_lon_deg * 1e7)), int(round(cfg.home_alt_m * 1000)))
+        self.mav_type = MAV_TYPE_OF_PLANT[cfg.plant]
+        self.params: ParamTable = self._param_table()
+        self._param_names = list(self.params)
+        self._param_index = {name: i for i, name in enumerate(self._param_names)}
         self.armed = False
         self.custom_mode = self.initial_mode
         self.nav_ready = cfg.nav_ready_s <= 0.0
@@ -280,6 +358,7 @@ class Autopilot:
             "rx_bad_data": 0,
             "guided_timeouts": 0,
             "failsafes": 0,
+            "param_requests": 0,
         }
         self._interval_s: dict[int, float] = {}
         self._next_s: dict[int, float] = {}
@@ -356,6 +435,17 @@ class Autopilot:
             if self._for_me(msg.target_system, msg.target_component):
                 self._request_data_stream(msg.req_stream_id, msg.req_message_rate, msg.start_stop, t_s)
             return []
+        if mtype == "PARAM_REQUEST_READ":
+            if not self._for_me(msg.target_system, msg.target_component):
+                return []
+            c["param_requests"] += 1
+            index = msg.param_index if msg.param_index >= 0 else self._param_index.get(msg.param_id, -1)
+            return [self._param_value(index)] if 0 <= index < len(self._param_names) else []  # unknown: no reply
+        if mtype == "PARAM_REQUEST_LIST":
+            if not self._for_me(msg.target_system, msg.target_component):
+                return []
+            c["param_requests"] += 1
+            return [self._param_value(i) for i in range(len(self._param_names))]
         return []
 
     def update(self, t_s: float, nav: NavState) -> list[Msg]:
@@ -407,12 +497,24 @@ class Autopilot:
     def _enter_mode(self, mode: int, t_s: float, nav: NavState) -> None:
         """Initialise the new mode's guidance (station-keeping targets and the like)."""
 
+    def _param_table(self) -> ParamTable:
+        """The parameters PARAM_REQUEST_READ/LIST answer with (read-only)."""
+        raise NotImplementedError
+
+    def _mode_available(self, mode: int, t_s: float) -> bool:
+        """A position mode needs navigation ready and ``guided_ready_s`` since boot."""
+        return mode not in self.position_modes or (self.nav_ready and t_s - self.t_boot_s >= self.cfg.guided_ready_s)
+
+    def _mode_refusal(self, mode: int) -> tuple[int, list[Msg]]:
+        """ArduPilot Rover's quirk: ACK 0 even though the mode change failed, and a STATUSTEXT."""
+        return mav.MAV_RESULT_ACCEPTED, [self._text(mav.MAV_SEVERITY_WARNING, "Flight mode change failed")]
+
     def _set_mode_custom(self, base_mode: int, custom_mode: int, t_s: float, nav: NavState) -> tuple[int, list[Msg]]:
-        """ArduPilot: ACK result and texts for a mode change request (ACK 0 even when it fails)."""
+        """ACK result and texts for a mode change request."""
         if not int(base_mode) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED or custom_mode not in self.modes:
             return mav.MAV_RESULT_FAILED, []
-        if custom_mode in self.position_modes and not self.nav_ready:
-            return mav.MAV_RESULT_ACCEPTED, [self._text(mav.MAV_SEVERITY_WARNING, "Flight mode change failed")]
+        if not self._mode_available(custom_mode, t_s):
+            return self._mode_refusal(custom_mode)
         self._change_mode(custom_mode, t_s, nav)
         return mav.MAV_RESULT_ACCEPTED, []
 
@@ -476,7 +578,9 @@ class Autopilot:
             return mav.MAV_RESULT_ACCEPTED, []
         if p1 != 1.0:
             return mav.MAV_RESULT_DENIED, []
-        if not self.nav_ready and p2 != FORCE_ARM_MAGIC:
+        # without arm_requires_position it arms before navigation is ready, as ArduSub in MANUAL
+        # (the position modes need navigation, so they cannot be the mode then)
+        if self.cfg.arm_requires_position and not self.nav_ready and p2 != FORCE_ARM_MAGIC:
             result, text = self._arm_refusal()
             return result, [self._text(mav.MAV_SEVERITY_CRITICAL, text)]
         if not self.armed:
@@ -532,6 +636,16 @@ class Autopilot:
     def _reject(self, text: str | None) -> list[Msg]:
         self.counters["setpoints_rejected"] += 1
         return [self._text(mav.MAV_SEVERITY_WARNING, text)] if text else []
+
+    def _param_wire_value(self, value: float, param_type: int) -> float:
+        """PARAM_VALUE.param_value: ArduPilot casts every value to a float."""
+        return value
+
+    def _param_value(self, index: int) -> Msg:
+        name = self._param_names[index]
+        value, param_type = self.params[name]
+        wire = self._param_wire_value(value, param_type)
+        return self._stamp(mav.MAVLink_param_value_message(name.encode(), wire, param_type, len(self._param_names), index))
 
     # ------------------------------------------------------------------ message builders
 
@@ -631,6 +745,7 @@ class Autopilot:
             mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2
             | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
             | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+            | self.param_encoding
         )
         custom = list(b"rmpfsim\0")
         return self._stamp(
@@ -656,9 +771,13 @@ SUB_POSITION = "position"
 
 
 class RoverAutopilot(Autopilot):
-    """ArduPilot Rover, boat frame (REFERENCE section 3)."""
+    """ArduPilot Rover (REFERENCE section 3): boat frame, or a skid-steer rover for plant ``unicycle``.
 
-    mav_type = mav.MAV_TYPE_SURFACE_BOAT
+    The plant shows in HEARTBEAT.type (SURFACE_BOAT / GROUND_ROVER) and in the parameters
+    FRAME_CLASS and SERVOn_FUNCTION: rudder (GroundSteering) and Throttle for the boat,
+    ThrottleLeft and ThrottleRight for the skid-steer rover.
+    """
+
     modes = {
         ROVER_MANUAL: "MANUAL",
         ROVER_ACRO: "ACRO",
@@ -679,6 +798,19 @@ class RoverAutopilot(Autopilot):
         self._sp_heading_rad = 0.0
         self._sp_n_m = self._sp_e_m = 0.0
         self._sp_t_s = -math.inf
+
+    def _param_table(self) -> ParamTable:
+        cfg = self.cfg
+        if cfg.plant == "unicycle":  # skid steering: it pivots on the spot
+            frame, outputs = FRAME_CLASS_ROVER, {1: SERVO_THROTTLE_LEFT, 3: SERVO_THROTTLE_RIGHT}
+        else:
+            frame, outputs = FRAME_CLASS_BOAT, {1: SERVO_GROUND_STEERING, 3: SERVO_THROTTLE}
+        return {
+            "FRAME_CLASS": (float(frame), PARAM_INT8),
+            **servo_functions(outputs),
+            "WP_SPEED": (cfg.wp_speed_m_s, PARAM_REAL32),
+            "GUID_TIMEOUT": (cfg.guided_timeout_s, PARAM_REAL32),
+        }
 
     def _stop_or_loiter(self, nav: NavState) -> None:
         """What a boat does without a target: station-keep where it is (or stop, by config)."""
@@ -787,26 +919,38 @@ class RoverAutopilot(Autopilot):
             a.speed_m_s = a.yaw_rate_rad_s = 0.0
 
 
-# ----------------------------------------------------------------------------- PX4 (boat)
+# ----------------------------------------------------------------------------- PX4
 
 
-class Px4Autopilot(Autopilot):
-    """PX4 boat in OFFBOARD (REFERENCE section 3, PX4)."""
+class Px4Common(Autopilot):
+    """PX4's modes, the OFFBOARD stream rule and the COM_OF_LOSS_T failsafe; subclasses read setpoints and control.
 
-    mav_type = mav.MAV_TYPE_SURFACE_BOAT
+    OFFBOARD is accepted only while a setpoint stream is live and has lasted
+    ``px4_offboard_min_stream_s``; a stream lost for ``px4_offboard_loss_timeout_s`` in OFFBOARD
+    switches to HOLD. Integer parameters go out byte-wise, as PX4 sends them.
+    """
+
     mav_autopilot = mav.MAV_AUTOPILOT_PX4
     modes = {PX4_MANUAL: "MANUAL", PX4_POSCTL: "POSCTL", PX4_OFFBOARD: "OFFBOARD", PX4_HOLD: "HOLD"}
     position_modes = frozenset({PX4_POSCTL, PX4_OFFBOARD, PX4_HOLD})
     autopilot_modes = frozenset({PX4_OFFBOARD, PX4_HOLD})
     initial_mode = PX4_MANUAL
     sw_version = version_word(1, 15, 0)
+    param_encoding = mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
 
     def __init__(self, cfg: VehicleSimConfig, t0_s: float, signing_required: bool = False) -> None:
         super().__init__(cfg, t0_s, signing_required)
         self._stream_start_s = -math.inf
         self._stream_last_s = -math.inf
-        self._sp_kind = ""  # "course" (LOCAL_NED velocity), "body" (BODY_NED), "position"
-        self._sp = (0.0, 0.0)  # course: (vn, ve); body: (speed, yaw rate); position: (north, east)
+
+    def _param_table(self) -> ParamTable:
+        return {
+            "COM_OF_LOSS_T": (self.cfg.px4_offboard_loss_timeout_s, PARAM_REAL32),
+            "MAV_TYPE": (float(self.mav_type), PARAM_INT32),
+        }
+
+    def _param_wire_value(self, value: float, param_type: int) -> float:
+        return value if param_type == PARAM_REAL32 else bytewise_float(int(value))
 
     def _do_set_mode_params(self, p: tuple[float, ...]) -> tuple[int, int]:
         return int(p[0]), (int(p[1]) << 16) | (int(p[2]) << 24)
@@ -821,18 +965,37 @@ class Px4Autopilot(Autopilot):
             and self._stream_last_s - self._stream_start_s >= self.cfg.px4_offboard_min_stream_s
         )
 
-    def _set_mode_custom(self, base_mode: int, custom_mode: int, t_s: float, nav: NavState) -> tuple[int, list[Msg]]:
-        if not int(base_mode) & mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED or custom_mode not in self.modes:
-            return mav.MAV_RESULT_FAILED, []
-        name = self.modes[custom_mode].capitalize()
-        if (custom_mode in self.position_modes and not self.nav_ready) or (
-            custom_mode == PX4_OFFBOARD and not self.stream_ok(t_s)
-        ):
-            return mav.MAV_RESULT_TEMPORARILY_REJECTED, [
-                self._text(mav.MAV_SEVERITY_CRITICAL, f"Switching to {name} is currently not available")
-            ]
-        self._change_mode(custom_mode, t_s, nav)
-        return mav.MAV_RESULT_ACCEPTED, []
+    def _mode_available(self, mode: int, t_s: float) -> bool:
+        return super()._mode_available(mode, t_s) and (mode != PX4_OFFBOARD or self.stream_ok(t_s))
+
+    def _mode_refusal(self, mode: int) -> tuple[int, list[Msg]]:
+        name = self.modes[mode].capitalize()
+        return mav.MAV_RESULT_TEMPORARILY_REJECTED, [
+            self._text(mav.MAV_SEVERITY_CRITICAL, f"Switching to {name} is currently not available")
+        ]
+
+    def _stream_received(self, t_s: float) -> None:
+        """A valid setpoint arrived: it starts a new stream after a gap longer than COM_OF_LOSS_T."""
+        if t_s - self._stream_last_s > self.cfg.px4_offboard_loss_timeout_s:
+            self._stream_start_s = t_s
+        self._stream_last_s = t_s
+
+    def _offboard_loss(self, t_s: float, nav: NavState, out: list[Msg]) -> int:
+        """The COM_OF_LOSS_T failsafe (OFFBOARD -> HOLD, with PX4's STATUSTEXT); returns the mode now."""
+        if self.custom_mode == PX4_OFFBOARD and t_s - self._stream_last_s > self.cfg.px4_offboard_loss_timeout_s:
+            self.counters["failsafes"] += 1
+            out.append(self._text(mav.MAV_SEVERITY_CRITICAL, "Failsafe: no offboard signal, switching to Hold"))
+            self._change_mode(PX4_HOLD, t_s, nav)
+        return self.custom_mode
+
+
+class Px4Autopilot(Px4Common):
+    """PX4 boat (or differential rover, plant ``unicycle``) in OFFBOARD (REFERENCE section 3, PX4)."""
+
+    def __init__(self, cfg: VehicleSimConfig, t0_s: float, signing_required: bool = False) -> None:
+        super().__init__(cfg, t0_s, signing_required)
+        self._sp_kind = ""  # "course" (LOCAL_NED velocity), "body" (BODY_NED), "position"
+        self._sp = (0.0, 0.0)  # course: (vn, ve); body: (speed, yaw rate); position: (north, east)
 
     def _enter_mode(self, mode: int, t_s: float, nav: NavState) -> None:
         if mode in (PX4_HOLD, PX4_POSCTL):
@@ -857,9 +1020,7 @@ class Px4Autopilot(Autopilot):
             kind, sp = "position", (nav.north_m + c * msg.x - s * msg.y, nav.east_m + s * msg.x + c * msg.y)
         else:
             return self._reject(None)
-        if t_s - self._stream_last_s > self.cfg.px4_offboard_loss_timeout_s:
-            self._stream_start_s = t_s
-        self._stream_last_s = t_s
+        self._stream_received(t_s)
         self._sp_kind, self._sp = kind, sp
         self._accept(t_s, kind=kind, frame=frame, type_mask=mask, a=sp[0], b=sp[1])
         return []
@@ -867,12 +1028,7 @@ class Px4Autopilot(Autopilot):
     def _control(self, t_s: float, nav: NavState, out: list[Msg]) -> None:
         a = self.actuation
         cfg = self.cfg
-        mode = self.custom_mode
-        if mode == PX4_OFFBOARD and t_s - self._stream_last_s > cfg.px4_offboard_loss_timeout_s:
-            self.counters["failsafes"] += 1
-            out.append(self._text(mav.MAV_SEVERITY_CRITICAL, "Failsafe: no offboard signal, switching to Hold"))
-            self._change_mode(PX4_HOLD, t_s, nav)
-            mode = PX4_HOLD
+        mode = self._offboard_loss(t_s, nav, out)
         if not self.armed:
             a.speed_m_s = a.yaw_rate_rad_s = 0.0
         elif mode == PX4_OFFBOARD:
@@ -892,6 +1048,81 @@ class Px4Autopilot(Autopilot):
             a.speed_m_s = a.yaw_rate_rad_s = 0.0
 
 
+def _field(mask: int, bit: int, value: float) -> float:
+    """A setpoint field as PX4 reads it: NaN (uncontrolled) when its ignore bit is set or it is not finite."""
+    return value if not mask & bit and math.isfinite(value) else math.nan
+
+
+class Px4MulticopterAutopilot(Px4Common):
+    """PX4 quadrotor (plant ``multicopter``: NED velocity + yaw rate through first-order lags, no gravity).
+
+    In OFFBOARD, SET_POSITION_TARGET_LOCAL_NED is read field by field as PX4's trajectory
+    setpoint: a field whose ignore bit is set (or that is not finite) is NaN, uncontrolled.
+    Per NED axis a position is held by the P loop of :func:`track_position_velocity` with
+    the velocity as feed-forward, and a velocity alone is tracked as a velocity: with z
+    ignored (type_mask 1479) and vz = 0 a vertical disturbance makes the height drift, with
+    z used (1475) the height is held. An axis with neither is refused. BODY_NED rotates
+    the velocity, and the horizontal position as an offset from the vehicle, by the heading;
+    z is the local NED z in both frames. A yaw rate is applied as the heading rate, else a
+    yaw is steered to, else the heading is kept. HOLD and POSCTL (no sticks) hold the 3D
+    stopping point; MANUAL without sticks and disarmed: no actuation, it stays where it is.
+    """
+
+    def __init__(self, cfg: VehicleSimConfig, t0_s: float, signing_required: bool = False) -> None:
+        super().__init__(cfg, t0_s, signing_required)
+        nan = math.nan
+        self._sp_pos = (nan, nan, nan)
+        self._sp_vel = (nan, nan, nan)
+        self._sp_yaw = self._sp_yaw_rate = nan
+        self.hold_ned_m = (0.0, 0.0, 0.0)  # the HOLD / POSCTL target
+
+    def _enter_mode(self, mode: int, t_s: float, nav: NavState) -> None:
+        if mode in (PX4_HOLD, PX4_POSCTL):
+            self.hold_ned_m = stopping_point(nav, self.cfg.tau_speed_s)
+
+    def _setpoint(self, msg: Msg, t_s: float, nav: NavState) -> list[Msg]:
+        frame = msg.coordinate_frame
+        if frame not in (FRAME_LOCAL_NED, FRAME_BODY_NED):
+            return self._ignore()
+        mask = msg.type_mask
+        x, y, z = _field(mask, 0x001, msg.x), _field(mask, 0x002, msg.y), _field(mask, 0x004, msg.z)
+        vn, ve, vd = _field(mask, 0x008, msg.vx), _field(mask, 0x010, msg.vy), _field(mask, 0x020, msg.vz)
+        if frame == FRAME_BODY_NED:
+            c, s = math.cos(nav.heading_rad), math.sin(nav.heading_rad)
+            x, y = nav.north_m + c * x - s * y, nav.east_m + s * x + c * y
+            vn, ve = c * vn - s * ve, s * vn + c * ve
+        pos, vel = (x, y, z), (vn, ve, vd)
+        if any(math.isnan(p) and math.isnan(v) for p, v in zip(pos, vel)):
+            return self._reject(None)  # an uncontrolled axis: PX4 refuses such a setpoint
+        self._stream_received(t_s)
+        self._sp_pos, self._sp_vel = pos, vel
+        self._sp_yaw, self._sp_yaw_rate = _field(mask, MASK_YAW, msg.yaw), _field(mask, MASK_YAW_RATE, msg.yaw_rate)
+        self._accept(
+            t_s, kind="trajectory", frame=frame, type_mask=mask, north_m=x, east_m=y, down_m=z,
+            vel_n_m_s=vn, vel_e_m_s=ve, vel_d_m_s=vd, yaw_rad=self._sp_yaw, yaw_rate_rad_s=self._sp_yaw_rate,
+        )  # fmt: skip
+        return []
+
+    def _control(self, t_s: float, nav: NavState, out: list[Msg]) -> None:
+        a = self.actuation
+        cfg = self.cfg
+        mode = self._offboard_loss(t_s, nav, out)
+        vmax, wmax = cfg.speed_max_m_s, cfg.vertical_speed_max_m_s
+        if not self.armed or mode == PX4_MANUAL:
+            a.zero()
+        elif mode == PX4_OFFBOARD:
+            a.vel_n_m_s, a.vel_e_m_s, a.vel_d_m_s = track_position_velocity(nav, self._sp_pos, self._sp_vel, vmax, wmax)
+            if not math.isnan(self._sp_yaw_rate):
+                a.yaw_rate_rad_s = self._sp_yaw_rate
+            elif not math.isnan(self._sp_yaw):
+                a.yaw_rate_rad_s = heading_rate(nav.heading_rad, self._sp_yaw, cfg.yaw_rate_max_rad_s)
+            else:
+                a.yaw_rate_rad_s = 0.0
+        else:  # HOLD, POSCTL
+            a.vel_n_m_s, a.vel_e_m_s, a.vel_d_m_s = velocity_to_point(nav, self.hold_ned_m, vmax, wmax)
+            a.yaw_rate_rad_s = 0.0
+
+
 # ----------------------------------------------------------------------------- ned_velocity (ArduSub-like ROV)
 
 SUB_STABILIZE, SUB_ALT_HOLD, SUB_GUIDED, SUB_POSHOLD, SUB_MANUAL = 0, 2, 4, 16, 19
@@ -901,9 +1132,12 @@ SUB_HOLD = "hold"
 
 
 class NedVelocityAutopilot(Autopilot):
-    """An ArduSub-like ROV tracking a NED velocity vector and yaw rate (plant ned3d)."""
+    """An ArduSub-like ROV tracking a NED velocity vector and yaw rate (plant ned3d).
 
-    mav_type = mav.MAV_TYPE_SUBMARINE
+    A position mode without a position is refused as ArduSub does: ACK FAILED and
+    "Mode change failed: GUIDED requires position".
+    """
+
     modes = {SUB_STABILIZE: "STABILIZE", SUB_ALT_HOLD: "ALT_HOLD", SUB_GUIDED: "GUIDED", SUB_POSHOLD: "POSHOLD", SUB_MANUAL: "MANUAL"}
     position_modes = frozenset({SUB_GUIDED, SUB_POSHOLD})
     autopilot_modes = frozenset({SUB_GUIDED, SUB_POSHOLD})
@@ -919,10 +1153,20 @@ class NedVelocityAutopilot(Autopilot):
         self._sp_yaw: float | None = None
         self._sp_t_s = -math.inf
 
+    def _param_table(self) -> ParamTable:
+        return {
+            "FRAME_CONFIG": (1.0, PARAM_INT8),  # vectored
+            "WPNAV_SPEED": (100.0, PARAM_REAL32),  # cm/s
+            "FS_PILOT_INPUT": (2.0, PARAM_INT8),
+        }
+
+    def _mode_refusal(self, mode: int) -> tuple[int, list[Msg]]:
+        text = f"Mode change failed: {self.modes[mode]} requires position"
+        return mav.MAV_RESULT_FAILED, [self._text(mav.MAV_SEVERITY_WARNING, text)]
+
     def _hold_here(self, nav: NavState) -> None:
         self.guided_submode = SUB_HOLD
-        tau = self.cfg.tau_speed_s  # at the stopping point p + v tau (v over ground)
-        self._hold = (nav.north_m + tau * nav.vel_n_m_s, nav.east_m + tau * nav.vel_e_m_s, nav.down_m + tau * nav.vel_d_m_s)
+        self._hold = stopping_point(nav, self.cfg.tau_speed_s)
         self._sp_yaw_rate, self._sp_yaw = 0.0, None
 
     def _enter_mode(self, mode: int, t_s: float, nav: NavState) -> None:
@@ -1004,6 +1248,8 @@ class NedVelocityAutopilot(Autopilot):
 
 
 def make_autopilot(cfg: VehicleSimConfig, t0_s: float, signing_required: bool = False) -> Autopilot:
-    """The autopilot of ``cfg.dialect``."""
+    """The autopilot of ``cfg.dialect`` (and, for PX4, of the plant)."""
+    if cfg.plant == "multicopter":
+        return Px4MulticopterAutopilot(cfg, t0_s, signing_required)
     cls = {"ardupilot": RoverAutopilot, "px4": Px4Autopilot, "ned_velocity": NedVelocityAutopilot}[cfg.dialect]
     return cls(cfg, t0_s, signing_required)

@@ -10,10 +10,12 @@ Three plants, all pure functions of explicit state, command and disturbance:
 
 * **boat**: as the unicycle, but a rudder only turns the hull when it moves through the
   water: the yaw-rate loop tracks ``a(v) sat(r_c)`` with the authority
-  ``a(v) = min(1, |v| / v_full)``, so the boat cannot yaw at zero speed.
+  ``a(v) = min(|v| / v_full, a_max)``, so the boat cannot yaw at zero speed (``a_max`` < 1:
+  a real boat falls a little short of the commanded rate even at speed).
 
-* **ned3d** (ROV/copter-like), state ``(north_m, east_m, down_m, heading_rad, vel_n_m_s,
-  vel_e_m_s, vel_d_m_s, yaw_rate_rad_s)`` where ``vel_*`` is the velocity through the fluid::
+* **ned3d** (ROV/multicopter-like; the plant ``multicopter`` too), state ``(north_m, east_m,
+  down_m, heading_rad, vel_n_m_s, vel_e_m_s, vel_d_m_s, yaw_rate_rad_s)`` where ``vel_*`` is
+  the velocity through the fluid::
 
       p' = v + d,   psi' = r + d_w,   v' = (sat(v_c) - v) / tau_v,   r' = (sat(r_c) - r) / tau_r
 
@@ -48,7 +50,7 @@ def clip(x: float, lo: float, hi: float) -> float:
 
 @dataclass(frozen=True, slots=True)
 class PlanarParams:
-    """Inner-loop lags and limits of the planar plants; ``full_authority_speed_m_s`` 0 = unicycle."""
+    """Inner-loop lags and limits of the planar plants; ``full_authority_speed_m_s`` 0 = unicycle (a = 1)."""
 
     tau_speed_s: float = 1.0
     tau_yaw_rate_s: float = 0.5
@@ -56,6 +58,7 @@ class PlanarParams:
     speed_max_m_s: float = 2.5
     yaw_rate_max_rad_s: float = 0.6
     full_authority_speed_m_s: float = 0.0  # boat: speed through water at which the rudder has full effect
+    authority_max: float = 1.0  # boat: cap on the authority a(v)
 
 
 class PlanarState(NamedTuple):
@@ -101,23 +104,25 @@ def planar_rk4(
     inv_tau_speed: float,
     inv_tau_yaw_rate: float,
     inv_full_authority_speed: float,
+    authority_max: float = 1.0,
 ) -> tuple[float, float, float, float, float]:
     """Scalar RK4 step of the planar plant (the hot path); commands already saturated.
 
     Derivative (1) with the lags: n' = v cos psi + d_n, e' = v sin psi + d_e, psi' = r + d_w,
-    v' = (v_c - v)/tau_v, r' = (a(v) r_c - r)/tau_r with a(v) = min(1, |v| inv_full_authority_speed)
-    (``inv_full_authority_speed`` = 0 means a = 1: the unicycle). Returns the new
-    (north, east, heading unwrapped, speed, yaw rate).
+    v' = (v_c - v)/tau_v, r' = (a(v) r_c - r)/tau_r with
+    a(v) = min(|v| inv_full_authority_speed, authority_max) (``inv_full_authority_speed`` = 0
+    means a = 1: the unicycle). Returns the new (north, east, heading unwrapped, speed, yaw rate).
     """
     h2 = 0.5 * dt_s
     cos, sin = math.cos, math.sin
+    a_max = authority_max if inv_full_authority_speed else 1.0
     # stage 1
     a = abs(speed_m_s) * inv_full_authority_speed if inv_full_authority_speed else 1.0
     k1n = speed_m_s * cos(heading_rad)
     k1e = speed_m_s * sin(heading_rad)
     k1p = yaw_rate_rad_s
     k1v = (speed_cmd_m_s - speed_m_s) * inv_tau_speed
-    k1r = ((a if a < 1.0 else 1.0) * yaw_rate_cmd_rad_s - yaw_rate_rad_s) * inv_tau_yaw_rate
+    k1r = ((a if a < a_max else a_max) * yaw_rate_cmd_rad_s - yaw_rate_rad_s) * inv_tau_yaw_rate
     # stage 2
     psi = heading_rad + h2 * (k1p + d_omega_rad_s)
     v = speed_m_s + h2 * k1v
@@ -127,7 +132,7 @@ def planar_rk4(
     k2e = v * sin(psi)
     k2p = r
     k2v = (speed_cmd_m_s - v) * inv_tau_speed
-    k2r = ((a if a < 1.0 else 1.0) * yaw_rate_cmd_rad_s - r) * inv_tau_yaw_rate
+    k2r = ((a if a < a_max else a_max) * yaw_rate_cmd_rad_s - r) * inv_tau_yaw_rate
     # stage 3
     psi = heading_rad + h2 * (k2p + d_omega_rad_s)
     v = speed_m_s + h2 * k2v
@@ -137,7 +142,7 @@ def planar_rk4(
     k3e = v * sin(psi)
     k3p = r
     k3v = (speed_cmd_m_s - v) * inv_tau_speed
-    k3r = ((a if a < 1.0 else 1.0) * yaw_rate_cmd_rad_s - r) * inv_tau_yaw_rate
+    k3r = ((a if a < a_max else a_max) * yaw_rate_cmd_rad_s - r) * inv_tau_yaw_rate
     # stage 4
     psi = heading_rad + dt_s * (k3p + d_omega_rad_s)
     v = speed_m_s + dt_s * k3v
@@ -147,7 +152,7 @@ def planar_rk4(
     k4e = v * sin(psi)
     k4p = r
     k4v = (speed_cmd_m_s - v) * inv_tau_speed
-    k4r = ((a if a < 1.0 else 1.0) * yaw_rate_cmd_rad_s - r) * inv_tau_yaw_rate
+    k4r = ((a if a < a_max else a_max) * yaw_rate_cmd_rad_s - r) * inv_tau_yaw_rate
     s = dt_s / 6.0
     return (
         north_m + s * (k1n + 2.0 * (k2n + k3n) + k4n) + dt_s * current_n_m_s,
@@ -164,7 +169,7 @@ def step_planar(p: PlanarParams, x: PlanarState, u: PlanarCommand, d: Disturbanc
     v_full = p.full_authority_speed_m_s
     n, e, psi, v, r = planar_rk4(
         x[0], x[1], x[2], x[3], x[4], vc, rc, d[0], d[1], d[3], dt_s,
-        1.0 / p.tau_speed_s, 1.0 / p.tau_yaw_rate_s, 1.0 / v_full if v_full > 0.0 else 0.0,
+        1.0 / p.tau_speed_s, 1.0 / p.tau_yaw_rate_s, 1.0 / v_full if v_full > 0.0 else 0.0, p.authority_max,
     )  # fmt: skip
     return PlanarState(n, e, _wrap(psi), v, r)
 

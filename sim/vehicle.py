@@ -42,7 +42,7 @@ class TruthSample(NamedTuple):
     pos_ned_m: tuple[float, float, float]
     heading_rad: float
     vel_ned_m_s: tuple[float, float, float]  # over ground, current included
-    speed_m_s: float  # forward speed through the water (planar) / horizontal speed through the fluid (ned3d)
+    speed_m_s: float  # forward speed through the water (planar) / horizontal speed through the fluid (3D)
     yaw_rate_rad_s: float  # true heading rate, d_w included
     current_ned_m_s: tuple[float, float, float]
     d_omega_rad_s: float
@@ -82,7 +82,7 @@ class Vehicle:
         self._t0_s = t0_s
         required = cfg.signing_key_file is not None if signing_required is None else signing_required
         self.autopilot: Autopilot = make_autopilot(cfg, t0_s, required)
-        self.planar = cfg.plant != "ned3d"
+        self.planar = cfg.plant in ("unicycle", "boat")  # ned3d and multicopter: NED velocity + yaw rate
         self.disturbance = DisturbanceProcess(disturbance_params(cfg))
         self._noise = random.Random(cfg.seed + 1)
         self._noisy = (cfg.nav_noise_pos_std_m, cfg.nav_noise_heading_std_rad, cfg.nav_noise_vel_std_m_s) != (0.0, 0.0, 0.0)
@@ -95,6 +95,7 @@ class Vehicle:
         self._inv_tau_v = 1.0 / cfg.tau_speed_s
         self._inv_tau_r = 1.0 / cfg.tau_yaw_rate_s
         self._inv_v_full = 1.0 / cfg.boat_full_authority_speed_m_s if cfg.plant == "boat" else 0.0
+        self._authority_max = cfg.boat_authority_max if cfg.plant == "boat" else 1.0
         self._ned3d = Ned3dParams(
             cfg.tau_speed_s, cfg.tau_yaw_rate_s, cfg.speed_max_m_s, cfg.vertical_speed_max_m_s, cfg.yaw_rate_max_rad_s
         )
@@ -138,7 +139,7 @@ class Vehicle:
                 self._n, self._e, psi, self._v, self._r = planar_rk4(
                     self._n, self._e, self._psi, self._v, self._r,
                     clip(act.speed_m_s, vmin, vmax), clip(act.yaw_rate_rad_s, -rmax, rmax),
-                    d[0], d[1], d[3], dt, self._inv_tau_v, self._inv_tau_r, self._inv_v_full,
+                    d[0], d[1], d[3], dt, self._inv_tau_v, self._inv_tau_r, self._inv_v_full, self._authority_max,
                 )  # fmt: skip
                 self._psi = (psi + math.pi) % TWO_PI - math.pi
             else:

@@ -91,6 +91,26 @@ def test_engage_requests():
     c = AutopilotClient(AutopilotLinkConfig())
     c.on_message(heartbeat(armed=False, mode=0), 0.0)
     reqs = [(m.command, m.param1, m.param2) for m in c.engage_requests()]
-    assert reqs == [(mav.MAV_CMD_DO_SET_MODE, 1, 15), (mav.MAV_CMD_COMPONENT_ARM_DISARM, 1, 0)]
+    assert reqs == [(mav.MAV_CMD_DO_SET_MODE, 1, 15)]  # the guided mode first, never the arm with it
+    c.on_message(heartbeat(armed=True, mode=0), 0.5)  # armed by someone else in MANUAL: still the mode only
+    assert [m.command for m in c.engage_requests()] == [mav.MAV_CMD_DO_SET_MODE]
+    c.on_message(heartbeat(armed=False, mode=15), 0.8)  # the HEARTBEAT shows GUIDED: now the arm
+    assert [(m.command, m.param1) for m in c.engage_requests()] == [(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)]
     c.on_message(heartbeat(armed=True, mode=15), 1.0)
     assert c.engage_requests() == []
+
+
+def test_param_reads_until_answered_or_timed_out():
+    c = AutopilotClient(AutopilotLinkConfig())
+    c.on_message(heartbeat(armed=False, mode=0), 0.0)
+    c.request_params(("SERVO1_FUNCTION", "SERVO3_FUNCTION"))
+    assert not c.params_done(0.0)
+    names = [m.param_id for m in c.poll(0.0) if m.get_type() == "PARAM_REQUEST_READ"]
+    assert sorted(n if isinstance(n, str) else n.decode() for n in names) == ["SERVO1_FUNCTION", "SERVO3_FUNCTION"]
+    assert not [m for m in c.poll(0.5) if m.get_type() == "PARAM_REQUEST_READ"]  # not before the retry period
+    c.on_message(from_vehicle(mav.MAVLink_param_value_message(b"SERVO1_FUNCTION", 26.0, mav.MAV_PARAM_TYPE_INT16, 40, 3)), 1.0)
+    assert c.view.params == {"SERVO1_FUNCTION": 26.0}
+    c.on_message(heartbeat(armed=False, mode=0), 2.0)
+    again = [m.param_id for m in c.poll(2.0) if m.get_type() == "PARAM_REQUEST_READ"]
+    assert [n if isinstance(n, str) else n.decode() for n in again] == ["SERVO3_FUNCTION"]
+    assert not c.params_done(9.9) and c.params_done(10.0)  # SERVO3 never answered: timed out

@@ -205,9 +205,12 @@ def test_ground_station_sees_state_changes_and_named_values(converged):
     assert got["NAMED_VALUE_FLOAT"] == pytest.approx(2 * streaming_s, abs=6)  # rmpf_err + rmpf_gdot at 1 Hz
 
 
-def test_commands_ramp_up_when_engaging(converged):
-    ramp_s = converged.cfg.safety.engage_ramp_s
-    ticks = [r for r in converged.log.ticks if r.get("mpf")]
+def test_commands_ramp_up_when_engaging():
+    """A pivot vehicle: the whole command scales up from 0 over the ramp."""
+    w = World(cfg(vehicle={"steering": "pivot"}), record=True, codec=False)
+    w.run_until(30.0)
+    ramp_s = w.cfg.safety.engage_ramp_s
+    ticks = [r for r in w.log.ticks if r.get("mpf")]
     t0 = ticks[0]["t"]
     for r in ticks:
         if r["t"] - t0 >= ramp_s:
@@ -216,7 +219,20 @@ def test_commands_ramp_up_when_engaging(converged):
         v_sat, w_sat = r["mpf"]["u_sat"]
         v, w_ = r["mpf"]["u_sent"]
         assert abs(w_) <= alpha * abs(w_sat) + 1e-5  # the log rounds to 1e-6
-        assert v <= max(alpha * v_sat, converged.cfg.controller.limits.speed_min_m_s) + 1e-5
+        assert v <= max(alpha * v_sat, w.cfg.controller.limits.speed_min_m_s) + 1e-5
+
+
+def test_rudder_ramp_keeps_the_speed_its_turn_needs(converged):
+    """A rudder vehicle: only the speed above v_turn(w) ramps; every command keeps its turn authority."""
+    v_full, w_max = converged.cfg.vehicle.full_authority_speed_m_s, converged.cfg.controller.limits.yaw_rate_max_rad_s
+    ticks = [r for r in converged.log.ticks if r.get("mpf")]
+    t0 = ticks[0]["t"]
+    for r in ticks:
+        if r["t"] - t0 >= converged.cfg.safety.engage_ramp_s:
+            break
+        v, w_ = r["mpf"]["u_act"]
+        assert abs(w_) <= w_max * min(1.0, v / v_full) + 1e-5
+        assert v <= v_full * abs(w_) / w_max + (r["t"] - t0) / converged.cfg.safety.engage_ramp_s * 2.5 + 1e-5
 
 
 def test_px4_pilot_hand_over_without_auto_engage():

@@ -140,7 +140,7 @@ def test_3d_law_converges_from_random_initial_conditions(x0, euler, which, law):
         pos, rot = step_3d(pos, rot, out.u_cmd, np.zeros(3), dt)
         norms.append(out.e_norm_m)
         t += dt
-    assert norms[0] > 1.0 or max(norms[-100:]) < norms[0]
+    assert norms[0] > 1.0 or max(norms[-100:]) < max(norms[0], 0.05)  # a start on the path (e = 0) stays near it
     assert max(norms[-100:]) < 0.05
 
 

@@ -212,6 +212,83 @@ def test_force_arm_before_navigation() -> None:
     assert v.truth().armed
 
 
+def sub(**kw: object) -> Vehicle:
+    base: dict[str, object] = {"dialect": "ned_velocity", "plant": "ned3d", "initial_pos_ned_m": (0.0, 0.0, 5.0)}
+    base.update(kw)
+    return Vehicle(config(**base), 0.0)
+
+
+def test_guided_ready_s_sub_refuses_with_failed_and_says_why() -> None:
+    v = sub(guided_ready_s=10.0)
+    v.advance(5.0)  # navigation ready (2 s), guided not yet
+    assert ack_of(command(v, 400, 1), 400) == 0
+    reply = command(v, 176, 1, 4)
+    assert ack_of(reply, 176) == mav.MAV_RESULT_FAILED
+    assert texts(reply) == ["Mode change failed: GUIDED requires position"]
+    reply = v.handle(from_gcs(mav.MAVLink_set_mode_message(1, 1, 16)))
+    assert ack_of(reply, 11) == mav.MAV_RESULT_FAILED and texts(reply) == ["Mode change failed: POSHOLD requires position"]
+    assert ack_of(command(v, 176, 1, 2), 176) == 0  # ALT_HOLD needs no position
+    assert heartbeat(v).custom_mode == 2
+    v.advance(10.0)
+    reply = command(v, 176, 1, 4)
+    assert ack_of(reply, 176) == 0 and not texts(reply) and heartbeat(v).custom_mode == 4
+
+
+def test_sub_refuses_guided_before_navigation_too() -> None:
+    v = sub()
+    v.advance(1.0)
+    reply = command(v, 176, 1, 4)
+    assert ack_of(reply, 176) == mav.MAV_RESULT_FAILED and texts(reply) == ["Mode change failed: GUIDED requires position"]
+    assert heartbeat(v).custom_mode == 19
+
+
+def test_guided_ready_s_rover_keeps_its_quirk() -> None:
+    v = Vehicle(config(guided_ready_s=10.0), 0.0)
+    v.advance(5.0)
+    reply = command(v, 176, 1, GUIDED)
+    assert ack_of(reply, 176) == 0 and texts(reply) == ["Flight mode change failed"]
+    assert heartbeat(v).custom_mode == MANUAL
+    v.advance(10.0)
+    assert ack_of(command(v, 176, 1, GUIDED), 176) == 0 and heartbeat(v).custom_mode == GUIDED
+
+
+def test_guided_ready_s_px4_offboard_temporarily_rejected() -> None:
+    v = Vehicle(config(dialect="px4", guided_ready_s=10.0), 0.0)
+    t = 2.5
+    v.advance(t)
+    for _ in range(20):  # a 2 s setpoint stream
+        t += 0.1
+        v.handle(setpoint(1, MASK_VEL_YAW_RATE, vx=0.0, vy=1.0), t)
+        v.advance(t)
+    reply = v.handle(from_gcs(mav.MAVLink_set_mode_message(1, 1, PX4_OFFBOARD)))
+    assert ack_of(reply, 11) == mav.MAV_RESULT_TEMPORARILY_REJECTED
+    assert texts(reply) == ["Switching to Offboard is currently not available"]
+    while t < 10.0:
+        t += 0.1
+        v.handle(setpoint(1, MASK_VEL_YAW_RATE, vx=0.0, vy=1.0), t)
+        v.advance(t)
+    assert ack_of(v.handle(from_gcs(mav.MAVLink_set_mode_message(1, 1, PX4_OFFBOARD))), 11) == 0
+    assert heartbeat(v).custom_mode == PX4_OFFBOARD
+
+
+@pytest.mark.parametrize(
+    "dialect_kw",
+    [{}, {"dialect": "px4"}, {"dialect": "ned_velocity", "plant": "ned3d", "initial_pos_ned_m": (0.0, 0.0, 5.0)}],
+    ids=["ardupilot", "px4", "ned_velocity"],
+)
+def test_arm_requires_position_false_arms_in_manual_before_navigation(dialect_kw: dict[str, object]) -> None:
+    v = Vehicle(config(arm_requires_position=False, **dialect_kw), 0.0)
+    v.advance(0.5)
+    mode = heartbeat(v).custom_mode
+    assert ack_of(command(v, 400, 1), 400) == 0
+    hb = heartbeat(v)
+    assert hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == mode
+    assert not v.autopilot.nav_ready
+    default = Vehicle(config(**dialect_kw), 0.0)
+    default.advance(0.5)
+    assert ack_of(command(default, 400, 1), 400) != 0 and not default.truth().armed
+
+
 def test_current_acts_only_while_armed() -> None:
     v = Vehicle(config(nav_ready_s=0.0), 0.0)
     v.advance(10.0)
@@ -236,7 +313,7 @@ def test_velocity_and_yaw_rate_setpoint_in_each_frame(frame: int) -> None:
         v.advance(2.5 + 0.1 * k)
     truth = v.truth()
     assert truth.speed_m_s == pytest.approx(1.3, abs=1e-3)
-    assert truth.yaw_rate_rad_s == pytest.approx(0.05, abs=1e-3)
+    assert truth.yaw_rate_rad_s == pytest.approx(0.97 * 0.05, abs=1e-4)  # the boat's authority cap at speed
 
 
 def test_rover_reads_speed_with_the_sign_of_vx_capped_at_wp_speed() -> None:
@@ -420,7 +497,8 @@ def test_px4_body_frame_reads_vx_forward_and_yaw_rate() -> None:
         if k == 15:
             assert ack_of(px4_mode(v, PX4_OFFBOARD), 11) == 0
     truth = v.truth()
-    assert truth.speed_m_s == pytest.approx(1.5, abs=1e-3) and truth.yaw_rate_rad_s == pytest.approx(0.1, abs=1e-3)
+    assert truth.speed_m_s == pytest.approx(1.5, abs=1e-3)
+    assert truth.yaw_rate_rad_s == pytest.approx(0.97 * 0.1, abs=1e-4)  # the boat's authority cap at speed
 
 
 # ----------------------------------------------------------------------------- ned_velocity (3D)

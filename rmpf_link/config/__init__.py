@@ -20,6 +20,7 @@ from rmpf_link.config.schema import (
     TargetBoundsConfig,
     TargetLinkConfig,
     TargetSimConfig,
+    VehicleConfig,
     VehicleSimConfig,
 )
 
@@ -39,6 +40,7 @@ __all__ = [
     "TargetBoundsConfig",
     "TargetLinkConfig",
     "TargetSimConfig",
+    "VehicleConfig",
     "VehicleSimConfig",
     "config_from_dict",
     "load_config",

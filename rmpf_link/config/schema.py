@@ -337,6 +337,33 @@ class DaemonConfig:
         _positive("engage_retry_s", self.engage_retry_s)
 
 
+@dataclass(frozen=True)
+class VehicleConfig:
+    """What the vehicle can do: its steering class (``rmpf_link/actuation.py``, ``docs/actuation.md``).
+
+    ``auto`` identifies the class from the autopilot (HEARTBEAT type, and on ArduPilot rovers and
+    boats the SERVOn_FUNCTION outputs) and treats the vehicle as ``rudder`` until it knows.
+    """
+
+    steering: Literal["auto", "rudder", "pivot", "holonomic"] = "auto"
+    full_authority_speed_m_s: float = 1.0  # rudder: forward speed at which the yaw authority is full
+    steerage_speed_m_s: float = 0.5  # rudder: the least speed whenever turning needs way on (authority in reserve)
+    height_gain_1_s: float = 0.5  # holonomic, planar, ArduPilot: vz = gain (z_engaged - z), the height hold
+    vertical_speed_max_m_s: float = 1.0  # ... clipped to this
+
+    def __post_init__(self) -> None:
+        _positive("full_authority_speed_m_s", self.full_authority_speed_m_s)
+        _non_negative("steerage_speed_m_s", self.steerage_speed_m_s)
+        if self.steerage_speed_m_s > self.full_authority_speed_m_s:
+            raise InvalidValue(
+                "steerage_speed_m_s",
+                self.steerage_speed_m_s,
+                f"expected <= full_authority_speed_m_s ({self.full_authority_speed_m_s:g})",
+            )
+        _positive("height_gain_1_s", self.height_gain_1_s)
+        _positive("vertical_speed_max_m_s", self.vertical_speed_max_m_s)
+
+
 # ----------------------------------------------------------------------------- simulators
 
 
@@ -348,16 +375,17 @@ class VehicleSimConfig:
     the emulated autopilot also reports as its EKF origin and home.
     """
 
-    plant: Literal["unicycle", "boat", "ned3d"] = "boat"
-    dialect: Literal["ardupilot", "px4", "ned_velocity"] = "ardupilot"  # ned_velocity <-> plant ned3d
+    plant: Literal["unicycle", "boat", "ned3d", "multicopter"] = "boat"  # multicopter: ned3d dynamics, PX4
+    dialect: Literal["ardupilot", "px4", "ned_velocity"] = "ardupilot"  # ned_velocity <-> ned3d; multicopter: px4
     mavlink_uri: str = "udpout:127.0.0.1:14551"  # the vehicle's side; --mavlink overrides
     tau_speed_s: float = 1.0
     tau_yaw_rate_s: float = 0.5
     speed_min_m_s: float = -1.0  # planar: most negative forward speed (reverse); 0 forbids reversing
-    speed_max_m_s: float = 2.5  # planar: forward speed; ned3d: horizontal speed
-    vertical_speed_max_m_s: float = 1.0  # ned3d
+    speed_max_m_s: float = 2.5  # planar: forward speed; ned3d, multicopter: horizontal speed
+    vertical_speed_max_m_s: float = 1.0  # ned3d, multicopter
     yaw_rate_max_rad_s: float = 0.6
-    boat_full_authority_speed_m_s: float = 1.0  # boat: turn-rate authority min(1, |v| / this)
+    boat_full_authority_speed_m_s: float = 1.0  # boat: turn-rate authority min(|v| / this, boat_authority_max)
+    boat_authority_max: float = 0.97  # boat: its cap, in (0, 1] (ArduPilot Rover 4.7 SITL motorboat: 0.97)
     current_ned_m_s: tuple[float, ...] = (0.1, 0.1)  # constant current (north, east[, down])
     current_varying_sigma_m_s: float = 0.0  # slowly varying current (Gauss-Markov), std per axis
     current_varying_tau_s: float = 300.0  # its correlation time
@@ -374,6 +402,8 @@ class VehicleSimConfig:
     initial_heading_rad: float = 0.0
     integration_hz: float = 100.0
     nav_ready_s: float = 3.0  # arming and position modes refused until then (EKF/GPS start-up)
+    guided_ready_s: float = 0.0  # position modes (GUIDED, OFFBOARD, ...) also refused until then after boot
+    arm_requires_position: bool = True  # False: arming needs no position (ArduSub arms in MANUAL without one)
     wp_speed_m_s: float = 2.5  # ArduPilot WP_SPEED: cap on setpoint speed
     guided_timeout_s: float = 3.0  # ArduPilot GUID_TIMEOUT
     timeout_action: Literal["hold_position", "stop"] = "hold_position"  # after the guided timeout
@@ -418,9 +448,12 @@ class VehicleSimConfig:
             "nav_noise_heading_std_rad",
             "nav_noise_vel_std_m_s",
             "nav_ready_s",
+            "guided_ready_s",
             "px4_offboard_min_stream_s",
         ):
             _non_negative(name, getattr(self, name))
+        if not 0.0 < self.boat_authority_max <= 1.0:
+            raise InvalidValue("boat_authority_max", self.boat_authority_max, "expected a fraction in (0, 1]")
         rates = ("heartbeat_rate_hz", "position_rate_hz", "attitude_rate_hz", "sys_status_rate_hz", "vfr_hud_rate_hz")
         for name in rates:
             rate = getattr(self, name)
@@ -430,16 +463,17 @@ class VehicleSimConfig:
             raise InvalidValue(
                 "speed_min_m_s", self.speed_min_m_s, f"expected <= 0 and < speed_max_m_s ({self.speed_max_m_s})"
             )
-        if (self.dialect == "ned_velocity") != (self.plant == "ned3d"):
-            needed = "'ned_velocity'" if self.plant == "ned3d" else "'ardupilot' or 'px4'"
+        dialects = {"ned3d": ("ned_velocity",), "multicopter": ("px4",)}.get(self.plant, ("ardupilot", "px4"))
+        if self.dialect not in dialects:
+            needed = " or ".join(repr(d) for d in dialects)
             raise InvalidValue("dialect", self.dialect, f"plant {self.plant!r} needs dialect {needed}")
-        dims = (3,) if self.plant == "ned3d" else (2, 3)
+        dims = (3,) if self.plant in ("ned3d", "multicopter") else (2, 3)
         if len(self.current_ned_m_s) not in (2, 3):
             raise InvalidValue(
                 "current_ned_m_s", list(self.current_ned_m_s), "expected 2 (north, east) or 3 (north, east, down) values"
             )
         if len(self.initial_pos_ned_m) not in dims:
-            allowed = "expected 3 values (north, east, down)" if self.plant == "ned3d" else "expected 2 or 3 values"
+            allowed = "expected 3 values (north, east, down)" if dims == (3,) else "expected 2 or 3 values"
             raise InvalidValue("initial_pos_ned_m", list(self.initial_pos_ned_m), allowed)
         if not any(self.mavlink_uri.startswith(s) for s in ("udpout:", "udpin:", "tcpin:", "tcp:")):
             raise InvalidValue(
@@ -662,6 +696,7 @@ class Config:
     autopilot_link: AutopilotLinkConfig = field(default_factory=AutopilotLinkConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     daemon: DaemonConfig = field(default_factory=DaemonConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     vehicle_sim: VehicleSimConfig = field(default_factory=VehicleSimConfig)
     target_sim: TargetSimConfig = field(default_factory=TargetSimConfig)
     demo: DemoConfig = field(default_factory=DemoConfig)
@@ -672,4 +707,17 @@ class Config:
                 "path.type",
                 self.path.type,
                 f"a {self.path.n}D path needs a {self.path.n}D controller (controller.epsilon_m has {self.controller.n} values)",
+            )
+        v_max = self.controller.limits.speed_max_m_s
+        if self.vehicle.full_authority_speed_m_s > v_max:
+            raise InvalidValue(
+                "vehicle.full_authority_speed_m_s",
+                self.vehicle.full_authority_speed_m_s,
+                f"expected <= controller.limits.speed_max_m_s ({v_max:g}): a rudder vehicle turns at full rate at this speed",
+            )
+        if self.controller.n == 3 and self.vehicle.steering == "rudder":
+            raise InvalidValue(
+                "vehicle.steering",
+                self.vehicle.steering,
+                "3D (epsilon_m with 3 values) needs a vehicle that can turn at any speed: expected auto, pivot or holonomic",
             )

@@ -7,11 +7,22 @@ at the loop rate; it sends what the tick returns and appends the record to the f
 
 Engagement rules (README, "Engagement and safety"):
 - it streams only in ENGAGED / TARGET_LOST, i.e. while the HEARTBEAT says armed + guided;
-- with ``auto_engage`` it arms and switches to guided itself only at start-up, only a vehicle
+- with ``auto_engage`` it switches to guided and arms itself only at start-up, only a vehicle
   it first saw *disarmed*, retrying every ``engage_retry_s`` until the HEARTBEAT agrees (an ACK
-  is not proof); once the vehicle has been engaged, or a pilot holds it armed in another mode,
-  auto-engage is off for good (a pilot's take-over is never undone);
+  is not proof); it sends the arm command only once the HEARTBEAT shows the guided mode, and
+  if a vehicle it armed shows another mode before the first ENGAGED tick, it disarms it and
+  says why; once the vehicle has been engaged, or a pilot holds it armed in another mode,
+  auto-engage is off for good (a pilot's take-over is never undone, never answered by a disarm);
 - a restarted daemon finding the vehicle armed + guided simply resumes streaming.
+
+Steering (``vehicle.steering``, :mod:`rmpf_link.steering`): ``auto`` identifies the class from
+the HEARTBEAT and, on an ArduPilot rover or boat, its SERVOn_FUNCTION parameters (read here with
+PARAM_REQUEST_READ), using ``rudder`` until then; each decision is logged and sent as a
+STATUSTEXT. A fixed-wing is refused: nothing is streamed and auto-engage never acts
+(:attr:`DaemonEngine.refusal`; the daemon exits with code 3). A ``holonomic`` vehicle in planar
+mode holds the height it had when it engaged: PX4 gets the z position in the setpoint (its own
+position loop holds it); ArduPilot and ``ned_velocity`` ignore a position group with any bit
+set, so they get vz = k (z_engaged - z), clipped, from LOCAL_POSITION_NED.
 
 Rejected target samples are reported, not only counted: at the first tick after a rejection,
 then at most every ``REJECTION_REPORT_PERIOD_S``, a log line and a STATUSTEXT (WARNING) give the
@@ -36,6 +47,7 @@ from typing import Any, Callable
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from rmpf_link import steering as steering_id
 from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
 from rmpf_link.daemon.guidance import Guidance, TickResult, VehicleStatus
@@ -86,6 +98,14 @@ class DaemonEngine:
         self._reported_rejections = dict(self.guidance.intake.rejected)
         self._next_rejection_report_s = -math.inf
         self._last_rejection: Verdict | None = None
+        self.steering_decision = steering_id.UNIDENTIFIED if cfg.vehicle.steering == "auto" else steering_id.identify(
+            None, None, {}, True, cfg.vehicle.steering
+        )
+        self.refusal: str | None = None  # the vehicle is not supported (fixed-wing): the daemon stops
+        self._ever_engaged = False
+        self._armed_by_us = False  # an arm command was sent and the vehicle has not been engaged since
+        self.disarms_sent = 0
+        self._hold_down_m: float | None = None  # holonomic, planar: the z (NED) to hold while streaming
 
     # ------------------------------------------------------------------ inputs
     def on_mavlink(self, msg: mav.MAVLink_message, now_s: float) -> None:
@@ -121,7 +141,9 @@ class DaemonEngine:
         messages = c.poll(now_s)
         lines, self._pending_lines = self._pending_lines, []
         vehicle = self.vehicle_status(now_s)
+        self._identify(now_s, messages, lines)
         self._auto_engage_rules(now_s, vehicle, lines)
+        self._disarm_if_armed_outside_guided(vehicle, messages, lines)
         result = self.guidance.tick(now_s, vehicle)
         self._report_rejections(now_s, messages, lines)
         if result.transition is not None:
@@ -130,23 +152,33 @@ class DaemonEngine:
             lines.append(line)
             severity = mav.MAV_SEVERITY_WARNING if t.new in (State.TARGET_LOST, State.HOLDING, State.DISCONNECTED) else mav.MAV_SEVERITY_INFO
             messages.extend(c.statustexts(f"RMPF {t.new.value}: {t.reason}", severity))
-        if result.state in (State.ENGAGED, State.TARGET_LOST):
+        streaming = result.state in STREAMING_STATES
+        if streaming:
             self._engage_allowed = False
-        standing_by = result.state == State.STANDBY and result.estimate.status != "uninitialised"
+            self._ever_engaged = True
+            self._armed_by_us = False
+        holds_height = self.guidance.n == 2 and self.guidance.steering == "holonomic" and c.view.pos_ned_m is not None
+        if not (streaming and holds_height):
+            self._hold_down_m = None
+        elif self._hold_down_m is None:
+            self._hold_down_m = float(c.view.pos_ned_m[2])  # the height it was engaged at
+            lines.append(f"holding the height it was engaged at: {-self._hold_down_m:.2f} m up (z {self._hold_down_m:.2f} m)")
+        standing_by = result.state == State.STANDBY and result.estimate.status != "uninitialised" and self.refusal is None
         if standing_by and c.dialect == "px4" and vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s:
             # PX4 enters OFFBOARD only while a setpoint stream exists: stop setpoints (ignored outside
             # OFFBOARD) let a pilot hand over, and auto-engage switch, at any time
-            messages.append(c.zero_setpoint(now_s))
+            messages.append(c.zero_setpoint(now_s, float(c.view.pos_ned_m[2]) if holds_height else None))
         if self._engage_allowed and standing_by:
             if now_s >= self._next_engage_s and vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s:
                 reqs = c.engage_requests()
                 if reqs:
                     messages.extend(reqs)
                     self.engage_requests_sent += 1
+                    self._armed_by_us |= any(_describe(m) == "arm" for m in reqs)
                     lines.append("auto-engage: requesting " + ", ".join(_describe(m) for m in reqs))
                 self._next_engage_s = now_s + self.cfg.daemon.engage_retry_s
-        if result.command is not None and vehicle.pose is not None:
-            messages.append(c.setpoint(result.command, vehicle.pose, now_s))
+        if result.setpoint is not None and vehicle.pose is not None:
+            messages.append(self._setpoint(result.setpoint, vehicle.pose, now_s))
             if self._integrate_3d:
                 h = 1.0 / self.cfg.daemon.rate_hz
                 self._rot_v = orthonormalize(vehicle.pose.rot @ so3_exp(result.command[1:4] * h))
@@ -156,6 +188,58 @@ class DaemonEngine:
         link = {"accepted": self.guidance.intake.accepted, "rejected": self.guidance.intake.rejected_total,
                 "lost_seq": self.guidance.intake.lost_seq}  # fmt: skip
         return TickOutput(messages, result, lines, functools.partial(_record, now_s, vehicle, result, link))
+
+    def _setpoint(self, u: np.ndarray, pose: VehiclePose, now_s: float) -> mav.MAVLink_message:
+        """The setpoint message, with the height hold of a holonomic vehicle in planar mode."""
+        c, hold = self.client, self._hold_down_m
+        if hold is None:
+            return c.setpoint(u, pose, now_s)
+        if c.dialect == "px4":
+            return c.setpoint(u, pose, now_s, z_m=hold)
+        v = self.cfg.vehicle
+        z = float(c.view.pos_ned_m[2]) if c.view.pos_ned_m is not None else hold
+        vz = max(-v.vertical_speed_max_m_s, min(v.vertical_speed_max_m_s, v.height_gain_1_s * (hold - z)))
+        return c.setpoint(u, pose, now_s, vz_m_s=vz)
+
+    def _identify(self, now_s: float, messages: list[mav.MAVLink_message], lines: list[str]) -> None:
+        """Update the steering decision from the HEARTBEAT and the parameters read; say when it changes."""
+        view = self.client.view
+        if view.mav_type is None:
+            return
+        d = steering_id.identify(
+            view.autopilot, view.mav_type, view.params, self.client.params_done(now_s), self.cfg.vehicle.steering
+        )
+        if d.needs_params:
+            self.client.request_params(steering_id.SERVO_FUNCTION_PARAMS)
+        if d == self.steering_decision:
+            return
+        self.steering_decision = d
+        if d.refused is not None:
+            self.refusal = d.refused
+            self.guidance.unsupported = d.refused
+            self._engage_allowed = False
+            lines.append(f"error: vehicle not supported: {d.refused}")
+            messages.extend(self.client.statustexts(f"RMPF refused: {d.refused}", mav.MAV_SEVERITY_CRITICAL))
+            return
+        self.guidance.set_steering(d.steering)
+        lines.append(f"steering {d.steering}: {d.reason}")
+        messages.extend(self.client.statustexts(f"RMPF steering {d.steering}: {d.reason}", mav.MAV_SEVERITY_INFO))
+
+    def _disarm_if_armed_outside_guided(
+        self, vehicle: VehicleStatus, messages: list[mav.MAVLink_message], lines: list[str]
+    ) -> None:
+        """A vehicle this daemon armed, showing another mode before its first ENGAGED tick, is disarmed."""
+        if not (self._armed_by_us and not self._ever_engaged and vehicle.armed and not vehicle.guided):
+            return
+        if vehicle.heartbeat_age_s > self.cfg.autopilot_link.heartbeat_timeout_s:
+            return
+        self._armed_by_us = False
+        self._engage_allowed = False
+        self.disarms_sent += 1
+        why = f"armed by rmpf_link but in mode {self.client.view.custom_mode}, not the guided mode: disarming"
+        lines.append(f"auto-engage: {why}")
+        messages.append(self.client.disarm())
+        messages.extend(self.client.statustexts(f"RMPF {why}", mav.MAV_SEVERITY_WARNING))
 
     def _report_rejections(self, now_s: float, messages: list[mav.MAVLink_message], lines: list[str]) -> None:
         rejected = self.guidance.intake.rejected
@@ -176,13 +260,6 @@ class DaemonEngine:
             return
         if not self._seen_vehicle:
             self._seen_vehicle = True
-            if self.client.view.mav_type in (mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_TYPE_GROUND_ROVER) and (
-                self.cfg.controller.limits.speed_min_m_s <= 0.0
-            ):
-                lines.append(
-                    "warning: a rudder-steered boat/rover cannot turn without way on and "
-                    "controller.limits.speed_min_m_s is 0: set it (e.g. 0.6 m/s, see config/boat.yaml)"
-                )
             if self._engage_allowed and vehicle.armed and not vehicle.guided:
                 self._engage_allowed = False
                 lines.append("auto-engage off: the vehicle is armed in another mode (a pilot has it)")
@@ -203,6 +280,9 @@ class DaemonEngine:
             "transitions": [{"from": t.old.value, "to": t.new.value, "reason": t.reason} for t in g.transitions],
             "engage_requests_sent": self.engage_requests_sent,
             "standoff_overrides": g.standoff_overrides,
+            "steering": {"class": g.steering, "reason": self.steering_decision.reason, "refused": self.refusal},
+            "actuation_ticks": dict(g.actuation_ticks),
+            "disarms_sent": self.disarms_sent,
             "autopilot": {"dialect": self.client.dialect, **self.client.counters},
         }
 
@@ -243,7 +323,9 @@ def _record(now_s: float, vehicle: VehicleStatus, r: TickResult, link: dict[str,
             "e_norm_m": _num(s.e_norm_m),
             "u_raw": _vec(s.u_raw),
             "u_sat": _vec(s.u_cmd),
-            "u_sent": _vec(r.command) if r.command is not None else None,
+            "u_act": _vec(r.command) if r.command is not None else None,
+            "u_sent": _vec(r.setpoint) if r.setpoint is not None else None,
+            "actuation": r.actuation,
             "w_v": _vec(s.w_v),
             "d_hat_body": _vec(s.d_hat_body),
             "d_v_hat_ned_m_s": _vec(s.d_v_hat_ned_m_s),

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rmpf_link import actuation
+from rmpf_link.actuation import ActuationParams, SteeringClass
 from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
 from rmpf_link.controller import LawParams, StepOutput, VehiclePose, make_controller
@@ -46,6 +48,8 @@ class TickResult:
     step: StepOutput | None
     estimate: TargetEstimate
     override: str | None  # why the law's command was replaced (stand-off), else None
+    setpoint: Array | None = None  # what goes into the setpoint: ``command`` with the yaw rate scheduled (rudder)
+    actuation: str | None = None  # planar: the actuation rule used (actuation.MODE_*)
 
 
 class Guidance:
@@ -67,11 +71,33 @@ class Guidance:
         self.transitions: list[Transition] = []
         self.setpoints = 0
         self.standoff_overrides = 0
+        self.actuation_ticks = {actuation.MODE_SPEED_FLOOR: 0, actuation.MODE_TURN_BEHIND: 0}
+        self.unsupported: str | None = None  # the vehicle cannot be flown by this law: never stream
+        self._turn_side = 0
+        self.actuation_params = self._actuation_params("rudder" if cfg.vehicle.steering == "auto" else cfg.vehicle.steering)
         self._last_tick: float | None = None
         self._engaged_at: float | None = None
         self._lost_since: float | None = None
         self._errors: deque[tuple[float, float]] = deque()
         self.last_error_m: float | None = None
+
+    # ------------------------------------------------------------------ the vehicle
+    def _actuation_params(self, steering: SteeringClass) -> ActuationParams:
+        lim = self.cfg.controller.limits
+        v = self.cfg.vehicle
+        return ActuationParams(
+            steering, v.full_authority_speed_m_s, v.steerage_speed_m_s, lim.speed_min_m_s, lim.speed_max_m_s, lim.yaw_rate_max_rad_s
+        )
+
+    @property
+    def steering(self) -> SteeringClass:
+        return self.actuation_params.steering
+
+    def set_steering(self, steering: SteeringClass) -> None:
+        """The vehicle's steering class (identified by the engine, or configured)."""
+        if steering != self.actuation_params.steering:
+            self.actuation_params = self._actuation_params(steering)
+            self._turn_side = 0
 
     # ------------------------------------------------------------------ target input
     def last_target_heading_rad(self) -> float:
@@ -115,6 +141,7 @@ class Guidance:
             target_lost_for_s=0.0 if self._lost_since is None else now_s - self._lost_since,
             hold_timeout_s=self.cfg.safety.hold_timeout_s,
             envelope_violation=envelope,
+            unsupported=self.unsupported,
         )
         new_state, reason = next_state(self.state, inputs)
         transition = None
@@ -129,19 +156,24 @@ class Guidance:
 
         target = est.target_state(self.n)
         step = self.controller.step(vehicle.pose, target, dt if self._engaged_at != now_s else 0.0)
-        command, override = self._standoff(step.u_cmd, vehicle.pose, est)
+        command, override, mode = self._actuate(step, vehicle.pose, est)
         command = self._ramp(now_s, command)
-        self.controller.set_last_command(command)  # the observers see what is sent
+        self.controller.set_last_command(command)  # the observers see the command (the rate to achieve)
+        setpoint = command
+        if self.n == 2 and self.actuation_params.needs_way_on:
+            setpoint = command.copy()
+            setpoint[1] = actuation.yaw_rate_setpoint(self.actuation_params, float(command[0]), float(command[1]))
         self.setpoints += 1
         self.last_error_m = step.e_norm_m
         self._errors.append((now_s, step.e_norm_m))
         while self._errors and self._errors[0][0] < now_s - RMS_WINDOW_S:
             self._errors.popleft()
-        return TickResult(self.state, transition, command, step, est, override)
+        return TickResult(self.state, transition, command, step, est, override, setpoint, mode)
 
     # ------------------------------------------------------------------ pieces
     def _engage(self, now_s: float, pose: VehiclePose | None, est: TargetEstimate) -> None:
-        """Entering a streaming state: gamma and the observers restart (the authors' code)."""
+        """Entering a streaming state: gamma, the observers and the turn side restart (the authors' code)."""
+        self._turn_side = 0
         gamma0 = 0.0
         if self.cfg.daemon.start_gamma == "nearest" and pose is not None:
             t = est.target_state(self.n)
@@ -163,12 +195,31 @@ class Guidance:
             return f"range from origin {r_o:.0f} m > {s.max_range_from_origin_m:g} m"
         return None
 
-    def _standoff(self, u: Array, pose: VehiclePose, est: TargetEstimate) -> tuple[Array, str | None]:
-        """Inside the minimum stand-off: steer away from the target instead of following the law."""
+    def _actuate(self, step: StepOutput, pose: VehiclePose, est: TargetEstimate) -> tuple[Array, str | None, str | None]:
+        """The law's saturated command, or the stand-off's, made one the vehicle can act on (planar)."""
+        u, override, bearing = self._standoff(step.u_cmd, pose, est)
+        if self.n != 2:
+            return u, override, None
+        if bearing is None:
+            eps = self.params.epsilon_m
+            speed, bearing = actuation.desired_velocity(float(step.u_raw[0]), float(step.u_raw[1]), float(eps[0]), float(eps[1]))
+        else:
+            speed = float(self.params.u_max[0])  # the stand-off: away at full speed
+        a = actuation.actuate(self.actuation_params, self._turn_side, speed, bearing, float(u[0]), float(u[1]))
+        self._turn_side = a.turn_side
+        if a.mode != actuation.MODE_LAW:
+            self.actuation_ticks[a.mode] += 1
+        return np.array([a.speed_m_s, a.yaw_rate_rad_s]), override, a.mode
+
+    def _standoff(self, u: Array, pose: VehiclePose, est: TargetEstimate) -> tuple[Array, str | None, float | None]:
+        """Inside the minimum stand-off: steer away from the target instead of following the law.
+
+        Returns the command, the reason, and the direction steered to off the nose (None: the law's).
+        """
         away = pose.pos_ned_m[:2] - est.pos_ned_m[:2]
         dist = math.hypot(away[0], away[1])
         if dist >= self.cfg.safety.min_standoff_m:
-            return u, None
+            return u, None, None
         self.standoff_overrides += 1
         bearing = math.atan2(away[1], away[0]) if dist > 1e-6 else pose.heading_rad
         err = wrap_angle_rad(bearing - pose.heading_rad)
@@ -178,15 +229,24 @@ class Guidance:
         out[-1] = float(np.clip(err, lo[-1], hi[-1]))  # yaw rate is the last channel (n = 2 and 3)
         if out.shape[0] == 4:
             out[1:3] = 0.0
-        return out, f"inside the {self.cfg.safety.min_standoff_m:g} m stand-off ({dist:.1f} m): steering away"
+        return out, f"inside the {self.cfg.safety.min_standoff_m:g} m stand-off ({dist:.1f} m): steering away", err
 
     def _ramp(self, now_s: float, u: Array) -> Array:
+        """The engage ramp: alpha = (t - t_engaged) / engage_ramp_s scales the command up from 0.
+
+        A rudder vehicle (planar) keeps the speed its turn needs, v_turn(w), and its turn rate:
+        only the speed above v_turn(w) is ramped. Ramping the turn of a vehicle that turns only
+        with way on would only delay the turn it must make (and take it farther off the path).
+        """
         ramp = self.cfg.safety.engage_ramp_s
         if ramp <= 0.0 or self._engaged_at is None:
             return u
         alpha = min(1.0, (now_s - self._engaged_at) / ramp)
         if alpha >= 1.0:
             return u
+        if self.n == 2 and self.actuation_params.needs_way_on:
+            v_turn = actuation.turn_speed_m_s(self.actuation_params, float(u[1]))
+            return np.array([v_turn + alpha * max(0.0, float(u[0]) - v_turn), float(u[1])])
         out = alpha * u
         out[0] = max(out[0], self.params.u_min[0])
         return out

@@ -1,7 +1,8 @@
 """``rmpf-link run``: the guidance daemon (the process shell: links, signals, log directory).
 
 Exit codes: 0 after SIGINT/SIGTERM (streaming stopped, links closed, ``summary.json`` written);
-2 on bad usage or bad configuration, before anything is sent.
+2 on bad usage or bad configuration, before anything is sent; 3 when the autopilot reports a
+vehicle this law cannot fly (a fixed-wing: nothing was streamed; ``summary.json`` written).
 """
 
 from __future__ import annotations
@@ -124,7 +125,7 @@ def _serve(
     def should_stop() -> bool:
         now = clock.monotonic()
         status.maybe_write(now, clock.wall(), engine)
-        return stop.is_set()
+        return stop.is_set() or engine.refusal is not None
 
     try:
         loop.run_until(should_stop)
@@ -139,5 +140,8 @@ def _serve(
         (log_dir / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
         status.write(clock.monotonic(), clock.wall(), engine, stopped=True)
         log.close()
+    if engine.refusal is not None:
+        print(f"error: vehicle not supported: {engine.refusal}", file=sys.stderr, flush=True)
+        return 3
     print(f"stopped: {engine.guidance.state.value}, {summary['setpoints_sent']} setpoints, summary {log_dir / 'summary.json'}", flush=True)
     return 0

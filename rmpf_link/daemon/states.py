@@ -44,6 +44,7 @@ class Inputs:
     target_lost_for_s: float  # time since the estimator declared the target lost (0 if not lost)
     hold_timeout_s: float
     envelope_violation: str | None  # reason, e.g. "range from target 612 m > 500 m"
+    unsupported: str | None = None  # the vehicle cannot be flown by this law (e.g. a fixed-wing)
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,8 @@ def next_state(current: State, x: Inputs) -> tuple[State, str]:
     """The state for this tick and the reason for it (the reason matters only when it changes)."""
     if not x.heartbeat_fresh:
         return State.DISCONNECTED, "autopilot heartbeat lost"
+    if x.unsupported is not None:
+        return State.STANDBY, f"vehicle not supported: {x.unsupported}"
     if not (x.armed and x.guided):
         what = "disarmed" if not x.armed else "not in the guided mode"
         return State.STANDBY, f"vehicle {what}"

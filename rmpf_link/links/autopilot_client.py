@@ -30,6 +30,7 @@ from rmpf_link.geodesy import GeoOrigin
 from rmpf_link.geometry import Array, rot2, rot3_from_euler
 
 TYPE_MASK_VEL_YAWRATE = 1479  # 0x05C7: ignore position, acceleration and yaw
+TYPE_MASK_VEL_Z_YAWRATE = TYPE_MASK_VEL_YAWRATE & ~0x004  # 1475: the same with the z position used (PX4 height hold)
 FRAME_LOCAL_NED = mav.MAV_FRAME_LOCAL_NED  # 1
 FRAME_BODY_NED = mav.MAV_FRAME_BODY_NED  # 8
 PX4_OFFBOARD_MAIN_MODE = 6
@@ -40,6 +41,8 @@ HEARTBEAT_PERIOD_S = 1.0
 STREAM_REQUEST_PERIOD_S = 5.0
 ORIGIN_REQUEST_PERIOD_S = 2.0
 ARM_MAGIC_FORCE = 21196
+PARAM_RETRY_S = 2.0  # unanswered PARAM_REQUEST_READs are resent this often ...
+PARAM_TIMEOUT_S = 10.0  # ... until this long after the first (names the autopilot does not have get no answer)
 STATUSTEXT_BYTES = 50
 
 
@@ -62,6 +65,7 @@ class AutopilotView:
     origin: GeoOrigin | None = None
     statustexts: list[str] = field(default_factory=list)
     acks: dict[int, int] = field(default_factory=dict)  # command -> last result
+    params: dict[str, float] = field(default_factory=dict)  # PARAM_VALUE answers: name -> value
 
 
 class AutopilotClient:
@@ -76,6 +80,9 @@ class AutopilotClient:
         self._next_origin_request_s = -math.inf
         self._boot_at_s: float | None = None
         self._statustext_id = 0
+        self._wanted_params: tuple[str, ...] = ()
+        self._params_first_s: float | None = None
+        self._next_param_request_s = -math.inf
         self.counters = {"heartbeats_rx": 0, "telemetry_rx": 0, "ignored_rx": 0, "invalid_rx": 0, "reboots": 0}
 
     # ------------------------------------------------------------------ identity and dialect
@@ -137,6 +144,8 @@ class AutopilotClient:
             v.origin = GeoOrigin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
         elif kind == "COMMAND_ACK":
             v.acks[int(msg.command)] = int(msg.result)
+        elif kind == "PARAM_VALUE":
+            v.params[_text(msg.param_id)] = float(msg.param_value)
         elif kind == "STATUSTEXT":
             v.statustexts.append(_text(msg.text))
             del v.statustexts[:-20]
@@ -189,52 +198,97 @@ class AutopilotClient:
         if alive and self.view.origin is None and now_s >= self._next_origin_request_s:
             out.append(self.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN))
             self._next_origin_request_s = now_s + ORIGIN_REQUEST_PERIOD_S
+        if alive:
+            out.extend(self._param_requests(now_s))
         return out
+
+    def request_params(self, names: tuple[str, ...]) -> None:
+        """Read these parameters (PARAM_REQUEST_READ from the next ``poll``, resent until answered or timed out)."""
+        self._wanted_params = names
+
+    def params_done(self, now_s: float) -> bool:
+        """Every wanted parameter has been answered, or ``PARAM_TIMEOUT_S`` has passed since the first request.
+
+        False while nothing has been requested.
+        """
+        if self._params_first_s is None:
+            return False
+        if all(n in self.view.params for n in self._wanted_params):
+            return True
+        return now_s - self._params_first_s >= PARAM_TIMEOUT_S
+
+    def _param_requests(self, now_s: float) -> list[mav.MAVLink_message]:
+        if not self._wanted_params or now_s < self._next_param_request_s or self.params_done(now_s):
+            return []
+        if self._params_first_s is None:
+            self._params_first_s = now_s
+        self._next_param_request_s = now_s + PARAM_RETRY_S
+        t, c = self.cfg.target_system, self.cfg.target_component
+        return [
+            mav.MAVLink_param_request_read_message(t, c, name.encode(), -1)
+            for name in self._wanted_params
+            if name not in self.view.params
+        ]
 
     def command(self, command: int, *params: float) -> mav.MAVLink_command_long_message:
         p = list(params) + [0.0] * (7 - len(params))
         return mav.MAVLink_command_long_message(self.cfg.target_system, self.cfg.target_component, command, 0, *p)
 
     def engage_requests(self) -> list[mav.MAVLink_message]:
-        """Arm and switch to the guided mode (sent only by auto-engage; success is read from HEARTBEAT)."""
-        out: list[mav.MAVLink_message] = []
+        """Switch to the guided mode, and only once the HEARTBEAT shows it, arm (auto-engage only).
+
+        The order matters: an ArduSub refuses GUIDED without a position estimate but arms in
+        MANUAL, where a live joystick drives the thrusters. Success is read from the HEARTBEAT
+        (an ACK is not proof), so the caller resends until it agrees.
+        """
         if not self.guided:
             if self.dialect == "px4":
-                out.append(self.command(mav.MAV_CMD_DO_SET_MODE, 1, PX4_OFFBOARD_MAIN_MODE, 0))
-            else:
-                out.append(self.command(mav.MAV_CMD_DO_SET_MODE, 1, self.guided_custom_mode))
+                return [self.command(mav.MAV_CMD_DO_SET_MODE, 1, PX4_OFFBOARD_MAIN_MODE, 0)]
+            return [self.command(mav.MAV_CMD_DO_SET_MODE, 1, self.guided_custom_mode)]
         if not self.view.armed:
-            out.append(self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1))
-        return out
+            return [self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)]
+        return []
 
-    def setpoint(self, u: Array, pose: VehiclePose, now_s: float) -> mav.MAVLink_set_position_target_local_ned_message:
-        """SET_POSITION_TARGET_LOCAL_NED velocity + yaw rate for command u_v in this autopilot's frame."""
+    def disarm(self) -> mav.MAVLink_command_long_message:
+        """MAV_CMD_COMPONENT_ARM_DISARM with param1 = 0."""
+        return self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+
+    def setpoint(
+        self, u: Array, pose: VehiclePose, now_s: float, vz_m_s: float = 0.0, z_m: float | None = None
+    ) -> mav.MAVLink_set_position_target_local_ned_message:
+        """SET_POSITION_TARGET_LOCAL_NED velocity + yaw rate for command u_v in this autopilot's frame.
+
+        Planar commands carry ``vz_m_s`` as the vertical velocity; ``z_m`` (NED down) also sends
+        the z position (type_mask 1475), which PX4 holds with its own position loop.
+        """
         v_f, yaw_rate = float(u[0]), float(u[-1])
         if self.dialect == "ardupilot":
-            frame, vel = FRAME_BODY_NED, (v_f, 0.0, 0.0)
+            frame, vel = FRAME_BODY_NED, (v_f, 0.0, vz_m_s)
         else:
             body_x = pose.rot[:, 0]
-            vel3 = np.zeros(3)
+            vel3 = np.array([0.0, 0.0, vz_m_s])
             vel3[: body_x.shape[0]] = v_f * body_x
             frame, vel = FRAME_LOCAL_NED, (float(vel3[0]), float(vel3[1]), float(vel3[2]))
+        mask = TYPE_MASK_VEL_YAWRATE if z_m is None else TYPE_MASK_VEL_Z_YAWRATE
         return mav.MAVLink_set_position_target_local_ned_message(
             self._time_boot_ms(now_s),
             self.cfg.target_system,
             self.cfg.target_component,
             frame,
-            TYPE_MASK_VEL_YAWRATE,
-            0.0, 0.0, 0.0,
+            mask,
+            0.0, 0.0, 0.0 if z_m is None else z_m,
             vel[0], vel[1], vel[2],
             0.0, 0.0, 0.0,
             0.0, yaw_rate,
         )
 
-    def zero_setpoint(self, now_s: float) -> mav.MAVLink_set_position_target_local_ned_message:
-        """A stop setpoint (PX4 needs a stream before OFFBOARD can be entered)."""
+    def zero_setpoint(self, now_s: float, z_m: float | None = None) -> mav.MAVLink_set_position_target_local_ned_message:
+        """A stop setpoint (PX4 needs a stream before OFFBOARD can be entered); ``z_m`` holds that height."""
         frame = FRAME_BODY_NED if self.dialect == "ardupilot" else FRAME_LOCAL_NED
+        mask = TYPE_MASK_VEL_YAWRATE if z_m is None else TYPE_MASK_VEL_Z_YAWRATE
         return mav.MAVLink_set_position_target_local_ned_message(
             self._time_boot_ms(now_s), self.cfg.target_system, self.cfg.target_component, frame,
-            TYPE_MASK_VEL_YAWRATE, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+            mask, 0, 0, 0.0 if z_m is None else z_m, 0, 0, 0, 0, 0, 0, 0, 0,
         )
 
     def statustexts(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> list[mav.MAVLink_statustext_message]:
