@@ -35,8 +35,8 @@ from rmpf_link.links.ports import free_port
 from rmpf_link.paths import path_from_config
 from rmpf_link.scoring import summarise, true_mpf_errors
 
-# The demo's configuration: the defaults plus a minimum forward speed for the boat plant (as
-# config/boat.yaml): a rudder-steered boat cannot turn without way on.
+# The demo's configuration: config/boat.yaml's tuned boat profile (the defaults plus a steady
+# minimum forward speed); the defaults alone do not stall either (docs/actuation.md).
 DEMO_OVERRIDES = {"controller": {"limits": {"speed_min_m_s": 0.6}}}
 PROGRESS_PERIOD_S = 5.0
 
