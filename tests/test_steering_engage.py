@@ -118,8 +118,9 @@ def test_a_pilot_take_over_after_engagement_is_never_answered_by_a_disarm():
     assert w.vehicle.truth().armed and w.engine.disarms_sent == 0 and w.state == "STANDBY"
 
 
-def test_fixed_wing_is_refused_and_nothing_is_sent():
-    e = DaemonEngine(Config(), auto_engage=True)
+@pytest.mark.parametrize("steering", ["auto", "pivot"])
+def test_fixed_wing_is_refused_and_nothing_is_sent(steering):
+    e = DaemonEngine(config_from_dict({"vehicle": {"steering": steering}}), auto_engage=True)
     hb = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_FIXED_WING, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 3, 3)
     hb._header = mav.MAVLink_header(hb.id, srcSystem=1, srcComponent=1)
     sent = []
@@ -180,3 +181,14 @@ def test_multicopter_without_the_height_hold_would_drift():
     w.run_until(w.t_s + 120.0)
     assert abs(-w.vehicle.truth().pos_ned_m[2] - 10.0) > 2.0
     assert math.isfinite(w.true_mpf_error_m()) and np.isfinite(w.engine.guidance.last_error_m)
+
+
+def test_a_stray_heartbeat_of_another_type_does_not_change_the_class():
+    """Once identified, a forged or stray HEARTBEAT (another MAV_TYPE, same ids) changes nothing."""
+    w = World(Config(), codec=False, record=True)
+    assert w.run_until(30.0, engaged)
+    fake = mav.MAVLink_heartbeat_message(mav.MAV_TYPE_FIXED_WING, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 3, 3)
+    fake._header = mav.MAVLink_header(fake.id, srcSystem=1, srcComponent=1)
+    w.engine.on_mavlink(fake, w.t_s)
+    w.run_until(w.t_s + 5.0)
+    assert w.engine.guidance.steering == "rudder" and w.engine.refusal is None and w.state == "ENGAGED"

@@ -98,9 +98,7 @@ class DaemonEngine:
         self._reported_rejections = dict(self.guidance.intake.rejected)
         self._next_rejection_report_s = -math.inf
         self._last_rejection: Verdict | None = None
-        self.steering_decision = steering_id.UNIDENTIFIED if cfg.vehicle.steering == "auto" else steering_id.identify(
-            None, None, {}, True, cfg.vehicle.steering
-        )
+        self.steering_decision = steering_id.UNIDENTIFIED  # configured or not, decided at the first HEARTBEAT
         self.refusal: str | None = None  # the vehicle is not supported (fixed-wing): the daemon stops
         self._ever_engaged = False
         self._armed_by_us = False  # an arm command was sent and the vehicle has not been engaged since
@@ -202,9 +200,13 @@ class DaemonEngine:
         return c.setpoint(u, pose, now_s, vz_m_s=vz)
 
     def _identify(self, now_s: float, messages: list[mav.MAVLink_message], lines: list[str]) -> None:
-        """Update the steering decision from the HEARTBEAT and the parameters read; say when it changes."""
+        """Update the steering decision from the HEARTBEAT and the parameters read; say when it changes.
+
+        A final decision is kept: a vehicle does not change its type, and a stray or forged
+        HEARTBEAT with another MAV_TYPE must not change the law's actuation (or refuse the vehicle).
+        """
         view = self.client.view
-        if view.mav_type is None:
+        if view.mav_type is None or self.steering_decision.final:
             return
         d = steering_id.identify(
             view.autopilot, view.mav_type, view.params, self.client.params_done(now_s), self.cfg.vehicle.steering

@@ -246,7 +246,8 @@ class Guidance:
             return u
         if self.n == 2 and self.actuation_params.needs_way_on:
             v_turn = actuation.turn_speed_m_s(self.actuation_params, float(u[1]))
-            return np.array([v_turn + alpha * max(0.0, float(u[0]) - v_turn), float(u[1])])
+            v = v_turn + alpha * max(0.0, float(u[0]) - v_turn)
+            return np.array([max(v, float(self.params.u_min[0])), float(u[1])])
         out = alpha * u
         out[0] = max(out[0], self.params.u_min[0])
         return out
