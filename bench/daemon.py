@@ -161,11 +161,11 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
     """The instrumented in-process GuidanceLoop against a vehicle process and a publisher process."""
     from rmpf_link.config import load_config
     from rmpf_link.daemon.clock import SystemClock
-    from rmpf_link.daemon.engine import DaemonEngine
+    from rmpf_link.guidance.engine import DaemonEngine
     from rmpf_link.daemon.flightlog import FlightLog
     from rmpf_link.daemon.loop import GuidanceLoop
     from rmpf_link.links.mavlink_transport import PymavlinkTransport
-    from rmpf_link.links.target_sources import open_target_source
+    from rmpf_link.links.factory import open_target_source
 
     p_mav, p_tgt = free_port(), free_port()
     cfg_dict = config(10.0)
@@ -247,7 +247,7 @@ def _back_to_back(cfg: Any, calls: list[tuple[bytes, float, float]]) -> dict[str
     Beside ``engine_on_target_bytes_ms`` (each call after ~50 ms of idle, as samples arrive):
     the same work, so the difference is what an idle CPU's cold caches cost on this machine.
     """
-    from rmpf_link.daemon.engine import DaemonEngine
+    from rmpf_link.guidance.engine import DaemonEngine
 
     fresh = DaemonEngine(cfg)
     took = []

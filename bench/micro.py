@@ -2,8 +2,8 @@
 
 Every call is timed alone (perf_counter_ns) over inputs cycled from a pre-drawn set, so the
 percentiles are per call. The headline control step is the scalar fast path
-(:func:`rmpf_link.fast_planar.planar_step`) of FOSM-DO on the paper's circle with path
-dynamics and saturation; the numpy step (:func:`rmpf_link.controller.mpf_step`) is beside it.
+(:func:`rmpf_link.control.planar.planar_step`) of FOSM-DO on the paper's circle with path
+dynamics and saturation; the numpy step (:func:`rmpf_link.control.step.mpf_step`) is beside it.
 """
 
 from __future__ import annotations
@@ -21,12 +21,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
 from bench.common import Figures, summary, time_batch_us, time_calls_us  # noqa: E402
 from rmpf_link.config import Config, EstimatorConfig  # noqa: E402
-from rmpf_link.controller import LawParams, MPFController, TargetState, VehiclePose  # noqa: E402
+from rmpf_link.control.params import LawParams# noqa: E402
+from rmpf_link.control.step import MPFController
+from rmpf_link.model.poses import TargetState, VehiclePose
 from rmpf_link.estimation import make_estimator  # noqa: E402
 from rmpf_link.estimation.types import TargetMeasurement  # noqa: E402
-from rmpf_link.fast_planar import FastPlanarController, FastState, path_evaluator, planar_law, planar_step  # noqa: E402
-from rmpf_link.geometry import rot2, rot3_from_euler  # noqa: E402
-from rmpf_link.paths import Circle, Helix  # noqa: E402
+from rmpf_link.control.planar import FastPlanarController, FastState, path_evaluator, planar_law, planar_step  # noqa: E402
+from rmpf_link.model.geometry import rot2, rot3_from_euler  # noqa: E402
+from rmpf_link.model.paths import Circle, Helix  # noqa: E402
 
 LAWS = ("nominal", "fosm", "fosm_do")
 N_INPUTS = 512
@@ -203,7 +205,7 @@ def run(quick: bool) -> Figures:
     }
     fig.detail = {
         "control_step_us_detail": {
-            "headline": "planar/fosm_do/fast_core (rmpf_link.fast_planar.planar_step, circle path, sat g_err)",
+            "headline": "planar/fosm_do/fast_core (rmpf_link.control.planar.planar_step, circle path, sat g_err)",
             **ctl_detail,
         },
         "estimator_us_detail": {"headline": "paper/jittered", **est},

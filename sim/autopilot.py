@@ -43,7 +43,7 @@ from typing import Callable
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from rmpf_link.config.schema import VehicleSimConfig
-from rmpf_link.geodesy import GeoOrigin, ned_to_wgs84
+from rmpf_link.model.geodesy import GeoOrigin, ned_to_wgs84
 from sim.plants import clip
 
 Msg = mav.MAVLink_message

@@ -3,7 +3,7 @@
 :func:`run_vectorised` steps N runs of :func:`sim.scenario.run` together, each operation a
 numpy call on arrays of N (one per run): the same target, the same measurement noise draws
 (per seed, in the same order), the paper's Kalman filter, the law of
-:func:`rmpf_link.fast_planar.planar_step` and the plant's RK4 of
+:func:`rmpf_link.control.planar.planar_step` and the plant's RK4 of
 :func:`sim.plants.planar_rk4`, written out with the same formulas and the same association
 of every product, so the numbers equal the scalar runs' to rounding (a few ulps per step;
 tests/test_batch.py checks 1e-9 on the scored figures). The covariance and the gain of the
@@ -28,11 +28,11 @@ from typing import Sequence
 import numpy as np
 
 from rmpf_link.config import Config, EstimatorConfig
-from rmpf_link.controller import LawParams
+from rmpf_link.control.params import LawParams
 from rmpf_link.estimation.base import kf_update_leading
 from rmpf_link.estimation.paper_kf import PaperCVModel
-from rmpf_link.observers import discrete_gains
-from rmpf_link.paths import Circle
+from rmpf_link.model.observers import discrete_gains
+from rmpf_link.model.paths import Circle
 from sim import scenario
 from sim.scenario import RunResult, Scenario
 from sim.trajectories import ExactLoiter
@@ -48,7 +48,7 @@ def vectorisable(estimator: str, sc: Scenario) -> bool:
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
-    """:func:`rmpf_link.geometry.wrap_angle_rad` elementwise: [-pi, pi)."""
+    """:func:`rmpf_link.model.geometry.wrap_angle_rad` elementwise: [-pi, pi)."""
     return (a + math.pi) % TWO_PI - math.pi
 
 
@@ -62,7 +62,7 @@ def _law_params(law: str, sc: Scenario) -> LawParams:
 
 
 class _BatchLaw:
-    """:func:`rmpf_link.fast_planar.planar_step` on arrays of runs (Circle path, fixed dt after the first tick)."""
+    """:func:`rmpf_link.control.planar.planar_step` on arrays of runs (Circle path, fixed dt after the first tick)."""
 
     def __init__(self, params: LawParams, path: Circle, n: int) -> None:
         if params.n != 2:

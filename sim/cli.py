@@ -10,8 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rmpf_link import cliutil
-from rmpf_link.cliutil import dispatch
+from rmpf_link.cli import dispatch as cliutil
+from rmpf_link.cli.dispatch import dispatch
 
 SUBCOMMANDS = {
     "vehicle": ("sim.vehicle_main", "SITL vehicle emulating an ArduPilot Rover/boat (or PX4) over MAVLink 2"),

@@ -7,7 +7,7 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
-from rmpf_link.plotting import plot_error, plot_error_comparison, plot_trajectories
+from rmpf_link.analysis.plotting import plot_error, plot_error_comparison, plot_trajectories
 from sim import scenario
 from sim.scenario import CONTROLLERS, ESTIMATORS, Scenario
 

@@ -1,6 +1,6 @@
 """The whole system in one process under a simulated clock: SITL vehicle + target + daemon logic.
 
-No sockets and no sleeps: the daemon's :class:`~rmpf_link.daemon.engine.DaemonEngine` talks to
+No sockets and no sleeps: the daemon's :class:`~rmpf_link.guidance.engine.DaemonEngine` talks to
 the :class:`~sim.vehicle.Vehicle` through an in-memory MAVLink 2 loopback (messages are packed
 and parsed for real, signing included), and receives the target simulator's wire bytes at
 their channel delivery times. Faults are switches on the world: ``target_link_up``,
@@ -27,12 +27,12 @@ from typing import Any, Callable
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from rmpf_link import laws
+from rmpf_link.model import laws
 
 from rmpf_link.config import Config
 from rmpf_link.daemon.clock import SimClock
-from rmpf_link.daemon.engine import DaemonEngine, TickOutput
-from rmpf_link.geometry import rot2
+from rmpf_link.guidance.engine import DaemonEngine, TickOutput
+from rmpf_link.model.geometry import rot2
 from rmpf_link.links.mavlink_transport import LoopbackEnd
 from sim.target import TargetSimulator, encoder_from_config
 from sim.vehicle import Vehicle

@@ -16,13 +16,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rmpf_link import laws
+from rmpf_link.model import laws
 from rmpf_link.config import Config, ControllerConfig, EstimatorConfig
-from rmpf_link.controller import LawParams, VehiclePose, make_controller
+from rmpf_link.control.factory import make_controller
+from rmpf_link.control.params import LawParams
+from rmpf_link.model.poses import VehiclePose
 from rmpf_link.estimation import make_estimator
 from rmpf_link.estimation.types import TargetMeasurement
-from rmpf_link.geometry import rot2
-from rmpf_link.paths import Circle
+from rmpf_link.model.geometry import rot2
+from rmpf_link.model.paths import Circle
 from sim.plants import PlanarParams, PlanarState, planar_rk4
 from sim.trajectories import ExactLoiter
 
@@ -152,7 +154,7 @@ def run(law: str, estimator: str, seed: int, sc: Scenario = Scenario()) -> RunRe
             err[k] = math.nan
         else:
             out = ctl.step(pose, e_hat.target_state(2), dt if k else 0.0)
-            u = out.u_cmd
+            u = out.u_sat
             truth = target.at(t)
             p_d_true = laws.desired_point(np.array(truth.pos_ned_m[:2]), rot2(truth.heading_rad), path.position(out.gamma))
             err[k] = float(np.linalg.norm(laws.nose_point(pose.pos_ned_m, pose.rot, eps) - p_d_true))

@@ -1,6 +1,6 @@
 """``rmpf-sim experiment start-bearing``: does the default daemon converge from every start?
 
-The default daemon logic (:class:`~rmpf_link.daemon.engine.DaemonEngine` with ``Config()``
+The default daemon logic (:class:`~rmpf_link.guidance.engine.DaemonEngine` with ``Config()``
 defaults, auto-engage on) flies the bundled SITL vehicle in lockstep
 (:class:`~sim.lockstep.World`, message objects, no codec) against the paper's loiter as ground
 truth (``target_sim.trajectory: loiter_exact``: a 60 m counter-clockwise circle about the origin
@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from rmpf_link.config import Config
-from rmpf_link.daemon.states import STREAMING_STATES
+from rmpf_link.safety.states import STREAMING_STATES
 from sim.lockstep import World
 from sim.trajectories import trajectory_from_config
 

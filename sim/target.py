@@ -18,8 +18,8 @@ import numpy as np
 
 from rmpf_link.codec.wire import TargetSample, encode_sample
 from rmpf_link.config.schema import TargetSimConfig
-from rmpf_link.geodesy import GeoOrigin, ned_to_wgs84
-from rmpf_link.geometry import wrap_angle_rad
+from rmpf_link.model.geodesy import GeoOrigin, ned_to_wgs84
+from rmpf_link.model.geometry import wrap_angle_rad
 from sim.channel import Channel, ChannelCounters, DeliveryQueue
 from sim.trajectories import Trajectory, TruthState, trajectory_from_config
 
@@ -89,7 +89,7 @@ def mavlink_encoder(
     ``est_capabilities`` say which); GLOBAL_POSITION_INT always carries a velocity (zero when
     not measured) and the heading in ``hdg``. With ``key`` frames are MAVLink 2 signed.
     """
-    from rmpf_link.links.target_pub import MavlinkTargetEncoder  # pymavlink only when MAVLink is used
+    from rmpf_link.links.publish import MavlinkTargetEncoder  # pymavlink only when MAVLink is used
 
     frames = MavlinkTargetEncoder(system_id, component_id, key)
 

@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Iterable, Iterator, Literal, Protocol
 
-from rmpf_link.geometry import wrap_angle_rad
+from rmpf_link.model.geometry import wrap_angle_rad
 
 if TYPE_CHECKING:
     from rmpf_link.config.schema import TargetSimConfig

@@ -126,7 +126,7 @@ class ControllerConfig:
             )
         if not np.all(np.isfinite(kp)) or np.min(np.linalg.eigvalsh(0.5 * (kp + kp.T))) <= 0.0:
             raise InvalidValue("k_p", _plain(self.k_p), "expected a positive-definite gain matrix")
-        from rmpf_link.laws import delta_epsilon  # local: laws import nothing from config
+        from rmpf_link.model.laws import delta_epsilon  # local: laws import nothing from config
 
         if np.linalg.matrix_rank(delta_epsilon(np.asarray(self.epsilon_m))) < n:
             allowed = "epsilon_1 != 0" if n == 2 else "epsilon not zero (Delta_eps must have full rank 3)"
@@ -259,7 +259,7 @@ class TargetLinkConfig:
     gate_margin_m: float = 10.0  # plus this (noise, GPS glitches)
 
     def __post_init__(self) -> None:
-        from rmpf_link.links.target_uri import ALLOWED_FORMS, TargetUriError, parse_target_uri  # pure, no sockets
+        from rmpf_link.codec.target_uri import ALLOWED_FORMS, TargetUriError, parse_target_uri  # pure, no sockets
 
         try:
             parse_target_uri(self.uri)
@@ -339,7 +339,7 @@ class DaemonConfig:
 
 @dataclass(frozen=True)
 class VehicleConfig:
-    """What the vehicle can do: its steering class (``rmpf_link/actuation.py``, ``docs/actuation.md``).
+    """What the vehicle can do: its steering class (``rmpf_link/control/actuation.py``, ``docs/actuation.md``).
 
     ``auto`` identifies the class from the autopilot (HEARTBEAT type, and on ArduPilot rovers and
     boats the SERVOn_FUNCTION outputs) and treats the vehicle as ``rudder`` until it knows.

@@ -26,9 +26,9 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Protocol
 
 from rmpf_link.daemon.clock import Clock
-from rmpf_link.daemon.engine import DaemonEngine, TickOutput
+from rmpf_link.guidance.engine import DaemonEngine, TickOutput
 from rmpf_link.links.mavlink_transport import MavlinkTransport
-from rmpf_link.links.target_sources import SenderClockAnchor, sample_from_mavlink
+from rmpf_link.links.factory import SenderClockAnchor, sample_from_mavlink
 from rmpf_link.links.target_sub import TargetDatum
 
 MAX_WAIT_S = 0.05
@@ -67,7 +67,7 @@ class GuidanceLoop:
     """Wires an engine to the autopilot link, a clock and a log; ``run_until(stop)`` is the real-time loop.
 
     ``wait(seconds)`` sleeps between deadlines (default ``clock.sleep``; the daemon passes
-    :meth:`~rmpf_link.stop_signals.StopSignals.wait`, so a stop signal ends the sleep at once). Open the target link with
+    :meth:`~rmpf_link.daemon.stop_signals.StopSignals.wait`, so a stop signal ends the sleep at once). Open the target link with
     :meth:`on_target_datum` as its sink.
     """
 

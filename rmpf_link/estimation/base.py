@@ -51,7 +51,7 @@ from filterpy.kalman import update as fp_update
 
 from rmpf_link.config.schema import EstimatorConfig
 from rmpf_link.estimation.types import COUNTER_NAMES, TargetEstimate, TargetMeasurement, UpdateResult
-from rmpf_link.geometry import Array, wrap_angle_rad
+from rmpf_link.model.geometry import Array, wrap_angle_rad
 
 FilterState = tuple[Array, Array]
 """``(x, P)``; never modified in place once built (snapshots share these arrays)."""

@@ -76,7 +76,7 @@ from rmpf_link.estimation.base import (
     kf_update_leading_innovation,
     wrapped_heading_measurement,
 )
-from rmpf_link.geometry import Array, wrap_angle_rad
+from rmpf_link.model.geometry import Array, wrap_angle_rad
 
 _LOG_2PI = math.log(2.0 * math.pi)
 _MU_FLOOR = 1e-9  # smallest model probability carried into a mixing step

@@ -42,7 +42,7 @@ from rmpf_link.estimation.base import (
     kf_update_leading,
     wrapped_heading_measurement,
 )
-from rmpf_link.geometry import Array, wrap_angle_rad
+from rmpf_link.model.geometry import Array, wrap_angle_rad
 
 _N = 6
 _RATE_OF = ((0, 3), (1, 4), (2, 5))  # (position-like index, its rate index)

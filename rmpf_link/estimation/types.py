@@ -14,8 +14,8 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from rmpf_link.controller import TargetState
-from rmpf_link.geometry import Array, rot2
+from rmpf_link.model.poses import TargetState
+from rmpf_link.model.geometry import Array, rot2, rot_z
 
 EstimateStatus = Literal["uninitialised", "tracking", "lost"]
 
@@ -44,12 +44,6 @@ class TargetMeasurement:
     def is_finite(self) -> bool:
         """All numbers finite (a non-finite sample is dropped and counted as ``invalid``)."""
         return math.isfinite(self.t_s) and math.isfinite(self.heading_rad) and bool(np.all(np.isfinite(self.pos_ned_m)))
-
-
-def rot_z(heading_rad: float) -> Array:
-    """Body -> NED rotation of a level body with the given heading (rotation about NED +z)."""
-    c, s = math.cos(heading_rad), math.sin(heading_rad)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 @dataclass(frozen=True, eq=False)

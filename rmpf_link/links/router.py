@@ -14,8 +14,8 @@ import argparse
 import signal
 import sys
 
-from rmpf_link.links.target_uri import TargetUriError, parse_target_uri
-from rmpf_link.stop_signals import StopSignals
+from rmpf_link.codec.target_uri import TargetUriError, parse_target_uri
+from rmpf_link.daemon.stop_signals import StopSignals
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
 

@@ -30,8 +30,8 @@ from typing import Any, Callable, Literal, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from rmpf_link.geodesy import yaw_from_quaternion
-from rmpf_link.links.target_uri import TargetUri, parse_target_uri
+from rmpf_link.model.geodesy import yaw_from_quaternion
+from rmpf_link.codec.target_uri import TargetUri, parse_target_uri
 
 Clock = Callable[[], float]
 DEFAULT_KEY_EXPR = "rmpf/target/pose"

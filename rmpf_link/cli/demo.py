@@ -1,0 +1,235 @@
+"""``rmpf-link demo``: the whole system on loopback, one command.
+
+Starts the target simulator, the SITL vehicle (boat plant, 0.1 m/s north + 0.1 m/s east current,
+starting about 30 m from the path) and the guidance daemon as separate processes on ports picked
+at run time, linked by an embedded Zenoh peer configuration (``--via-router``: through
+``rmpf-link router`` with client-mode sessions); the daemon auto-engages the SITL. It shows live
+progress, stops every process cleanly after ``--duration``, and writes into the output folder:
+the daemon's flight log and ``summary.json`` (``daemon/``), the simulators' ground truth, the
+plots (``plots/``) and ``demo.json``, scored against the truth. Exit 0 when the daemon engaged,
+1 when it never did, 2 on bad usage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+import yaml
+
+from rmpf_link.config import Config, ConfigError, config_from_dict, load_config, to_dict
+from rmpf_link.daemon.flightlog import read_flight_log
+from rmpf_link.links.ports import free_port
+from rmpf_link.model.paths import path_from_config
+from rmpf_link.analysis.scoring import summarise, true_mpf_errors
+
+# The demo's configuration: config/boat.yaml's tuned boat profile (the defaults plus a steady
+# minimum forward speed); the defaults alone do not stall either (docs/actuation.md).
+DEMO_OVERRIDES = {"controller": {"limits": {"speed_min_m_s": 0.6}}}
+PROGRESS_PERIOD_S = 5.0
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--duration", type=float, default=None, help="seconds to run (default: demo.duration_s, 180)")
+    p.add_argument("--out", help="output folder (default ./rmpf-demo/<UTC timestamp>/)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--via-router", action="store_true", help="run through `rmpf-link router` (Zenoh client mode)")
+    p.add_argument("--config", help="configuration (default: the defaults for a boat, as config/boat.yaml)")
+
+
+class Child:
+    """One process of the demo, its output teed to a log file; READY detected from stdout."""
+
+    def __init__(self, name: str, argv: list[str], out_dir: Path) -> None:
+        self.name = name
+        self.log_path = out_dir / f"{name}.log"
+        self._log: IO[str] = self.log_path.open("w", encoding="utf-8")
+        self.ready = threading.Event()
+        self.ready_line = ""
+        self.lines: list[str] = []
+        self.proc = subprocess.Popen(
+            [sys.executable, *argv],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            start_new_session=True,  # Ctrl-C reaches the demo only; it stops the children itself
+        )
+        threading.Thread(target=self._pump, daemon=True).start()
+
+    def _pump(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self._log.write(line)
+            self._log.flush()
+            line = line.rstrip("\n")
+            self.lines.append(line)
+            if line.startswith("READY") and not self.ready.is_set():
+                self.ready_line = line
+                self.ready.set()
+        self.ready.set()
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, timeout_s: float = 15.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            rc = self.proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            rc = self.proc.wait()
+        self._log.close()
+        return rc
+
+
+def _read_jsonl(path: Path) -> list[dict[str, Any]]:
+    rows = []
+    if not path.exists():
+        return rows
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            rows.append(json.loads(line))
+        except ValueError:
+            continue  # a torn last line
+    return rows
+
+
+def _status(path: Path) -> dict[str, Any]:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def score(out: Path, settle_s: float) -> dict[str, Any]:
+    """``demo.json`` from the daemon's log and the simulators' truth (see :mod:`rmpf_link.analysis.scoring`)."""
+    header, ticks, _events = read_flight_log(out / "daemon")
+    cfg = header.get("config", {}) if header else {}
+    c = config_from_dict(cfg) if cfg else Config()
+    vehicle = [r for r in _read_jsonl(out / "vehicle_truth.jsonl") if r.get("kind") == "state"]
+    target = [r for r in _read_jsonl(out / "target_truth.jsonl") if r.get("type") == "truth"]
+    t, err = true_mpf_errors(ticks, vehicle, target, path_from_config(c.path), np.asarray(c.controller.epsilon_m), "t", "t_monotonic_s")
+    engaged_t = next((float(r["t"]) for r in ticks if r.get("state") == "ENGAGED"), None)
+    stats = summarise(t, err, (engaged_t if engaged_t is not None else 0.0) + settle_s)
+    return {
+        "true_mpf_error_m": stats,
+        "settle_s": settle_s,
+        "engaged": engaged_t is not None,
+        "engaged_after_s": None if engaged_t is None or not ticks else round(engaged_t - float(ticks[0]["t"]), 2),
+        "ticks_scored": int(np.sum(t >= (engaged_t or 0.0) + settle_s)) if t.size else 0,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        cfg = load_config(args.config) if args.config else config_from_dict(DEMO_OVERRIDES, source="<demo defaults>")
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    duration = cfg.demo.duration_s if args.duration is None else args.duration
+    if not duration > 0:
+        print("error: --duration must be > 0", file=sys.stderr)
+        return 2
+    out = Path(args.out or Path("rmpf-demo") / dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"rmpf-link demo: {duration:g} s, output in {out}", flush=True)
+    cfg_path = out / "config.yaml"  # the effective configuration, given to every process
+    cfg_path.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    mav_port = free_port(socket.SOCK_DGRAM)
+    zport = free_port(socket.SOCK_STREAM)
+    locator = f"tcp/127.0.0.1:{zport}"
+    target_uri = f"zenoh+client://{locator}" if args.via_router else f"zenoh://{locator}"
+    c = str(cfg_path)
+    children: list[Child] = []
+    engaged_seen = False
+    try:
+        if args.via_router:
+            children.append(Child("router", ["-m", "rmpf_link.cli", "router", "--listen", locator], out))
+            children[-1].ready.wait(20.0)
+        # the daemon first: its MAVLink side listens (udpin) and the vehicle sends to it
+        daemon = Child(
+            "daemon",
+            ["-m", "rmpf_link.cli", "run", "--config", c, "--mavlink", f"udpin:127.0.0.1:{mav_port}",
+             "--target", target_uri, "--log", str(out / "daemon"), "--auto-engage"],
+            out,
+        )  # fmt: skip
+        children.append(daemon)
+        daemon.ready.wait(30.0)
+        children.append(Child("target", ["-m", "sim.cli", "target", "--config", c, "--target", target_uri,
+                                         "--truth", str(out / "target_truth.jsonl")], out))  # fmt: skip
+        children.append(Child("vehicle", ["-m", "sim.cli", "vehicle", "--config", c, "--mavlink",
+                                          f"udpout:127.0.0.1:{mav_port}", "--truth", str(out / "vehicle_truth.jsonl")], out))  # fmt: skip
+        for ch in children:
+            if not ch.ready.wait(30.0) or not ch.alive():
+                print(f"error: {ch.name} did not start; see {ch.log_path}", file=sys.stderr)
+                return 1
+        print("all processes READY; the daemon auto-engages the SITL vehicle", flush=True)
+        t0 = time.monotonic()
+        next_progress = t0
+        while not stop.is_set():
+            now = time.monotonic()
+            if now - t0 >= duration:
+                break
+            if not all(ch.alive() for ch in children):
+                dead = [ch.name for ch in children if not ch.alive()]
+                print(f"error: {', '.join(dead)} stopped early; see the logs in {out}", file=sys.stderr)
+                break
+            if now >= next_progress:
+                st = _status(out / "daemon" / "status.json")
+                engaged_seen |= st.get("state") == "ENGAGED"
+                acc = st.get("target_samples_accepted", 0) or 0
+                lost = (st.get("target_samples_lost", 0) or 0) + (st.get("target_samples_rejected", 0) or 0)
+                loss = 100.0 * lost / (acc + lost) if acc + lost else 0.0
+                err = st.get("mpf_error_m")
+                err_s = f"{err:6.2f} m" if isinstance(err, (int, float)) else "   -   "
+                print(f"t={now - t0:6.1f} s  {st.get('state', 'starting'):12s} |e_v| {err_s}  link loss {loss:4.1f} %", flush=True)
+                next_progress += PROGRESS_PERIOD_S
+            stop.wait(0.2)
+    finally:
+        for ch in reversed(children):
+            rc = ch.stop()
+            if rc not in (0, -signal.SIGTERM):
+                print(f"warning: {ch.name} exited with {rc}; see {ch.log_path}", file=sys.stderr)
+        for s, h in old.items():
+            signal.signal(s, h)
+
+    if not (out / "daemon" / "flight.jsonl").exists():
+        print("error: the daemon wrote no flight log", file=sys.stderr)
+        return 1
+    result = score(out, cfg.demo.settle_s)
+    (out / "demo.json").write_text(json.dumps(result, indent=2) + "\n")
+    truth_for_plots = out / "daemon" / "truth.jsonl"
+    with truth_for_plots.open("w", encoding="utf-8") as f:
+        for r in _read_jsonl(out / "target_truth.jsonl"):
+            if r.get("type") == "truth":
+                f.write(json.dumps({"t": r["t_monotonic_s"], "pos_ned_m": r["pos_ned_m"], "heading_rad": r["heading_rad"]}) + "\n")
+    if not args.no_plots:
+        from rmpf_link.analysis.plotting import plot_log
+
+        for p in plot_log(out / "daemon", out / "plots", truth_for_plots):
+            print(f"plot: {p}")
+    e = result["true_mpf_error_m"]
+    if e["rms_after_settle"] is not None:
+        print(
+            f"true MPF error {cfg.demo.settle_s:g} s after engaging: RMS {e['rms_after_settle']:.2f} m, "
+            f"max {e['max_after_settle']:.2f} m"
+        )
+    print(f"engaged: {result['engaged']}; results in {out} (demo.json)")
+    return 0 if result["engaged"] else 1

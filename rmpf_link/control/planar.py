@@ -1,0 +1,398 @@
+"""Scalar fast path of one planar control tick: the same numbers as :func:`~rmpf_link.control.step.mpf_step`.
+
+One tick of robust MPF for n = 2 in plain Python floats (no numpy call on the hot path, whose
+fixed cost is ~0.5-1 us per call and which :func:`mpf_step` makes ~40 times a tick):
+
+1. observers (15), (16), pole-matched (:mod:`rmpf_link.model.observers`), driven by the previous
+   tick's saturated command and the mid-interval heading (FOSM-DO only);
+2. p_d (3), e_v (6), eta (20), g_err, gamma_dot (5);
+3. u_v of (8) with w_v of (9)/(14) and, for FOSM-DO, d_hat of (17); per-channel saturation
+   (NaN counts as 0, infinities clip);
+4. gamma by forward Euler (never wrapped).
+
+The order, the formulas and the association of every product are those of ``mpf_step``, so
+results agree to a few ulps (tests/test_fast_planar.py checks 1e-12 on random states).
+Rotations enter as (cos, sin) of the heading: R(psi) = [[c, -s], [s, c]] (body -> NED).
+
+Pure functional core: :func:`planar_step` maps (law, path evaluator, state, pose, target, dt)
+to (new state, output). :class:`FastPlanarController` is a drop-in for
+:class:`~rmpf_link.control.step.MPFController` (``step(pose, target, dt) -> StepOutput``,
+``reset``, ``state`` as a :class:`~rmpf_link.control.step.ControllerState`) for planar configs.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from rmpf_link.control.params import LawParams
+from rmpf_link.control.step import ControllerState, StepOutput
+from rmpf_link.model.poses import TargetState, VehiclePose
+from rmpf_link.model.observers import ObserverState, discrete_gains
+from rmpf_link.model.paths import Circle, Ellipse, FixedPoint, Lemniscate, Line, Path
+
+PathEval = Callable[[float], tuple[float, float, float, float]]
+"""gamma -> (p_x, p_y, dp_x/dgamma, dp_y/dgamma) of p_d^t in the target frame."""
+
+_TWO_PI = 2.0 * math.pi
+_PI = math.pi
+
+
+class PlanarLaw(NamedTuple):
+    """The parameters of :class:`~rmpf_link.control.step.LawParams` as floats (n = 2)."""
+
+    use_do: bool  # FOSM-DO: observers and d_hat (17)
+    rho_m_s: float  # effective rho of (9)/(14): 0 for the nominal law
+    boundary_layer_m: float
+    gamma_dot_d_m_s: float
+    k_eta: float
+    smooth_dead_zone: bool
+    dead_zone_delta: float
+    obs_t: tuple[float, float]  # (K1, K2) of (15)
+    obs_r: tuple[float, float]  # (k_w1, k_w2) of (16)
+    eps1: float
+    eps2: float
+    kp00: float
+    kp01: float
+    kp10: float
+    kp11: float
+    pi00: float  # Delta_eps^dagger of (8)
+    pi01: float
+    pi10: float
+    pi11: float
+    u_min0: float
+    u_min1: float
+    u_max0: float
+    u_max1: float
+
+
+def planar_law(params: LawParams) -> PlanarLaw:
+    """Extract the floats of a planar :class:`LawParams` (ValueError for n != 2)."""
+    if params.n != 2:
+        raise ValueError(f"the fast path is planar: n = {params.n}")
+    kp, pi, lo, hi = params.k_p, params.delta_pinv, params.u_min, params.u_max
+    assert lo is not None and hi is not None
+    return PlanarLaw(
+        params.law == "fosm_do",
+        float(params.rho_effective),
+        float(params.boundary_layer_m),
+        float(params.gamma_dot_d_m_s),
+        float(params.k_eta),
+        params.g_err != "sat",
+        float(params.dead_zone_delta),
+        (float(params.observer_translational[0]), float(params.observer_translational[1])),
+        (float(params.observer_rotational[0]), float(params.observer_rotational[1])),
+        float(params.epsilon_m[0]),
+        float(params.epsilon_m[1]),
+        float(kp[0, 0]),
+        float(kp[0, 1]),
+        float(kp[1, 0]),
+        float(kp[1, 1]),
+        float(pi[0, 0]),
+        float(pi[0, 1]),
+        float(pi[1, 0]),
+        float(pi[1, 1]),
+        float(lo[0]),
+        float(lo[1]),
+        float(hi[0]),
+        float(hi[1]),
+    )
+
+
+class FastState(NamedTuple):
+    """gamma, the observers (15)-(16) and the last saturated command with the heading it was sent at."""
+
+    gamma: float
+    observer_started: bool = False
+    pos_hat_n_m: float = 0.0
+    pos_hat_e_m: float = 0.0
+    heading_hat_rad: float = 0.0
+    d_v_hat_n_m_s: float = 0.0
+    d_v_hat_e_m_s: float = 0.0
+    d_w_hat_rad_s: float = 0.0
+    has_last: bool = False  # a previous command (and pose rotation) exists
+    last_speed_m_s: float = 0.0
+    last_yaw_rate_rad_s: float = 0.0
+    last_cos: float = 1.0  # the previous pose's rotation (cos, sin of its heading)
+    last_sin: float = 0.0
+
+
+class FastOutput(NamedTuple):
+    """What a tick computes (the fields of :class:`StepOutput`, as floats)."""
+
+    speed_cmd_m_s: float  # u_cmd after saturation
+    yaw_rate_cmd_rad_s: float
+    speed_raw_m_s: float  # u before saturation
+    yaw_rate_raw_rad_s: float
+    e_x_m: float  # e_v (6), body frame
+    e_y_m: float
+    e_norm_m: float
+    gamma: float
+    gamma_dot: float
+    g_err: float
+    eta: float
+    w_x: float  # w_v (9)/(14)
+    w_y: float
+    d_hat_x: float  # d_hat (17), body frame
+    d_hat_y: float
+    d_v_hat_n_m_s: float
+    d_v_hat_e_m_s: float
+    d_w_hat_rad_s: float
+    p_d_n_m: float
+    p_d_e_m: float
+
+
+def _sense(direction: str) -> float:
+    return -1.0 if direction == "ccw" else 1.0
+
+
+def path_evaluator(path: Path) -> PathEval:
+    """A scalar evaluator of a planar path (closed forms of :mod:`rmpf_link.model.paths`; any other: its methods)."""
+    if path.n != 2:
+        raise ValueError(f"the fast path is planar: path n = {path.n}")
+    cos, sin = math.cos, math.sin
+    if isinstance(path, Circle):
+        r, phase, s_r, s = path.radius_m, path.phase_rad, _sense(path.direction) * path.radius_m, _sense(path.direction)
+
+        def circle(gamma: float) -> tuple[float, float, float, float]:
+            a = phase + gamma / r
+            ca, sa = cos(a), sin(a)
+            return r * ca, s_r * sa, -sa, s * ca
+
+        return circle
+    if isinstance(path, Ellipse):
+        a_m, phase, s = path.semi_major_m, path.phase_rad, _sense(path.direction)
+        s_b, s_k = s * path.semi_minor_m, s * (path.semi_minor_m / path.semi_major_m)
+
+        def ellipse(gamma: float) -> tuple[float, float, float, float]:
+            t = phase + gamma / a_m
+            ct, st = cos(t), sin(t)
+            return a_m * ct, s_b * st, -st, s_k * ct
+
+        return ellipse
+    if isinstance(path, Lemniscate):
+        r, phase, s = path.radius_m, path.phase_rad, _sense(path.direction)
+        s_r = s * r
+
+        def lemniscate(gamma: float) -> tuple[float, float, float, float]:
+            t = phase + gamma / r
+            st, ct = sin(t), cos(t)
+            return r * st, s_r * st * ct, ct, s * cos(2.0 * t)
+
+        return lemniscate
+    if isinstance(path, Line):
+        ox, oy = (float(v) for v in np.asarray(path.origin_m, dtype=float))
+        ux, uy = (float(v) for v in path.tangent(0.0))
+
+        def line(gamma: float) -> tuple[float, float, float, float]:
+            return ox + gamma * ux, oy + gamma * uy, ux, uy
+
+        return line
+    if isinstance(path, FixedPoint):
+        px, py = (float(v) for v in path.offset_m)
+        return lambda gamma: (px, py, 0.0, 0.0)
+
+    def generic(gamma: float) -> tuple[float, float, float, float]:
+        p, t = path.position(gamma), path.tangent(gamma)
+        return float(p[0]), float(p[1]), float(t[0]), float(t[1])
+
+    return generic
+
+
+@lru_cache(maxsize=256)
+def _gains(k1: float, k2: float, h: float) -> tuple[float, float]:
+    """:func:`~rmpf_link.model.observers.discrete_gains`, memoised (the tick period is nearly constant)."""
+    return discrete_gains(k1, k2, h)
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + _PI) % _TWO_PI - _PI
+
+
+def planar_step(
+    law: PlanarLaw,
+    path: PathEval,
+    s: FastState,
+    north_m: float,
+    east_m: float,
+    cos_psi: float,
+    sin_psi: float,
+    target_n_m: float,
+    target_e_m: float,
+    target_cos: float,
+    target_sin: float,
+    target_vn_m_s: float,
+    target_ve_m_s: float,
+    target_yaw_rate_rad_s: float,
+    dt: float,
+) -> tuple[FastState, FastOutput]:
+    """One planar tick (see the module docstring); ``dt`` is the time since the previous tick (0 on the first)."""
+    c, sn = cos_psi, sin_psi
+    # 1. observers (15), (16)
+    started, pn, pe, ph, dn, de, dw = (
+        s.observer_started, s.pos_hat_n_m, s.pos_hat_e_m, s.heading_hat_rad, s.d_v_hat_n_m_s, s.d_v_hat_e_m_s, s.d_w_hat_rad_s,
+    )  # fmt: skip
+    if law.use_do:
+        heading = math.atan2(sn, c)
+        if not started:
+            started, pn, pe, ph, dn, de, dw = True, north_m, east_m, heading, 0.0, 0.0, 0.0
+        elif s.has_last and dt > 0.0:
+            psi0 = math.atan2(s.last_sin, s.last_cos)
+            psi_mid = psi0 + 0.5 * math.remainder(heading - psi0, _TWO_PI)
+            u0 = s.last_speed_m_s
+            vn, ve = u0 * math.cos(psi_mid), u0 * math.sin(psi_mid)
+            l1, l2 = _gains(law.obs_t[0], law.obs_t[1], dt)
+            pred_n, pred_e = pn + (vn + dn) * dt, pe + (ve + de) * dt
+            rn, re = north_m - pred_n, east_m - pred_e
+            pn, pe, dn, de = pred_n + l1 * rn, pred_e + l1 * re, dn + l2 * rn, de + l2 * re
+            l1, l2 = _gains(law.obs_r[0], law.obs_r[1], dt)
+            pred = ph + (s.last_yaw_rate_rad_s + dw) * dt
+            r = _wrap(heading - pred)
+            ph, dw = _wrap(pred + l1 * r), dw + l2 * r
+    # 2. path dynamics
+    gamma = s.gamma
+    px, py, tx, ty = path(gamma)
+    tc, ts = target_cos, target_sin
+    p_d_n = target_n_m + (tc * px + -ts * py)
+    p_d_e = target_e_m + (ts * px + tc * py)
+    e1, e2 = law.eps1, law.eps2
+    diff_n = (north_m + (c * e1 + -sn * e2)) - p_d_n
+    diff_e = (east_m + (sn * e1 + c * e2)) - p_d_e
+    ex, ey = c * diff_n + sn * diff_e, -sn * diff_n + c * diff_e
+    gn, ge = tc * tx + -ts * ty, ts * tx + tc * ty  # R_t dp/dgamma (NED)
+    eta = -(ex * (c * gn + sn * ge) + ey * (-sn * gn + c * ge))
+    if law.smooth_dead_zone:
+        d = law.dead_zone_delta
+        g_err = -law.k_eta * law.gamma_dot_d_m_s * (math.tanh(eta + d) + math.tanh(eta - d))
+    else:
+        g_err = -law.k_eta * min(max(eta, -1.0), 1.0)
+    gamma_dot = law.gamma_dot_d_m_s + g_err
+    # 3. law (8) with (14) and (17)
+    e_norm = math.sqrt(ex * ex + ey * ey)
+    k = law.rho_m_s / max(e_norm, law.boundary_layer_m)
+    wx, wy = k * ex, k * ey
+    if law.use_do:
+        dhx = (c * dn + sn * de) + -e2 * dw
+        dhy = (-sn * dn + c * de) + e1 * dw
+    else:
+        dhx = dhy = 0.0
+    w = target_yaw_rate_rad_s
+    in_x, in_y = -w * py + tx * gamma_dot, w * px + ty * gamma_dot
+    fn, fe = target_vn_m_s + (tc * in_x + -ts * in_y), target_ve_m_s + (ts * in_x + tc * in_y)
+    ffx, ffy = c * fn + sn * fe, -sn * fn + c * fe
+    bx = (-(law.kp00 * ex + law.kp01 * ey) + ffx) - (wx + dhx)
+    by = (-(law.kp10 * ex + law.kp11 * ey) + ffy) - (wy + dhy)
+    u0_raw = law.pi00 * bx + law.pi01 * by
+    u1_raw = law.pi10 * bx + law.pi11 * by
+    u0 = 0.0 if u0_raw != u0_raw else u0_raw
+    u1 = 0.0 if u1_raw != u1_raw else u1_raw
+    u0 = min(max(u0, law.u_min0), law.u_max0)
+    u1 = min(max(u1, law.u_min1), law.u_max1)
+    # 4. gamma by forward Euler
+    new = FastState(
+        gamma + gamma_dot * dt if dt > 0.0 else gamma, started, pn, pe, ph, dn, de, dw, True, u0, u1, c, sn
+    )
+    out = FastOutput(
+        u0, u1, u0_raw, u1_raw, ex, ey, e_norm, gamma, gamma_dot, g_err, eta, wx, wy, dhx, dhy, dn, de, dw, p_d_n, p_d_e
+    )
+    return new, out
+
+
+def _scalar(w: object) -> float:
+    return w if isinstance(w, float) else float(np.asarray(w, dtype=float).reshape(-1)[0])
+
+
+class FastPlanarController:
+    """Drop-in for :class:`~rmpf_link.control.step.MPFController` on planar configs, on :func:`planar_step`.
+
+    ``state`` reads and writes a :class:`ControllerState` (as the daemon does to make the
+    observers see the command actually sent); :meth:`set_last_command` does the same cheaper.
+    """
+
+    def __init__(self, params: LawParams, path: Path, gamma0: float = 0.0) -> None:
+        self.params = params
+        self.path = path
+        self.law = planar_law(params)
+        self._eval = path_evaluator(path)
+        self._s = FastState(float(gamma0))
+
+    def reset(self, gamma0: float = 0.0) -> None:
+        """Restart the manoeuvre: gamma and the observers reset."""
+        self._s = FastState(float(gamma0))
+
+    @property
+    def fast_state(self) -> FastState:
+        return self._s
+
+    @property
+    def state(self) -> ControllerState:
+        s = self._s
+        obs = None
+        if s.observer_started:
+            obs = ObserverState(
+                np.array([s.pos_hat_n_m, s.pos_hat_e_m]),
+                np.array([s.d_v_hat_n_m_s, s.d_v_hat_e_m_s]),
+                s.heading_hat_rad,
+                s.d_w_hat_rad_s,
+            )
+        if not s.has_last:
+            return ControllerState(s.gamma, obs, None, None)
+        c, sn = s.last_cos, s.last_sin
+        return ControllerState(
+            s.gamma, obs, np.array([s.last_speed_m_s, s.last_yaw_rate_rad_s]), np.array([[c, -sn], [sn, c]])
+        )
+
+    @state.setter
+    def state(self, st: ControllerState) -> None:
+        obs = st.observer
+        has_last = st.last_u_cmd is not None and st.last_rot is not None
+        u = st.last_u_cmd if has_last else (0.0, 0.0)
+        self._s = FastState(
+            float(st.gamma),
+            obs is not None,
+            *((float(obs.pos_hat_ned_m[0]), float(obs.pos_hat_ned_m[1]), float(obs.heading_hat_rad),
+               float(obs.d_v_hat_ned_m_s[0]), float(obs.d_v_hat_ned_m_s[1]), float(obs.d_w_hat_rad_s))
+              if obs is not None else (0.0,) * 6),
+            has_last,
+            float(u[0]),  # type: ignore[index]
+            float(u[1]),  # type: ignore[index]
+            float(st.last_rot[0, 0]) if has_last else 1.0,  # type: ignore[index]
+            float(st.last_rot[1, 0]) if has_last else 0.0,  # type: ignore[index]
+        )  # fmt: skip
+
+    def set_last_command(self, u_sent: np.ndarray) -> None:
+        """The command actually sent (after envelope and ramp) drives the observers at the next tick."""
+        self._s = self._s._replace(last_speed_m_s=float(u_sent[0]), last_yaw_rate_rad_s=float(u_sent[1]))
+
+    def step(self, pose: VehiclePose, target: TargetState, dt: float) -> StepOutput:
+        p, r = pose.pos_ned_m, pose.rot
+        tp, tr, tv = target.pos_ned_m, target.rot, target.vel_ned_m_s
+        self._s, o = planar_step(
+            self.law, self._eval, self._s,
+            float(p[0]), float(p[1]), float(r[0, 0]), float(r[1, 0]),
+            float(tp[0]), float(tp[1]), float(tr[0, 0]), float(tr[1, 0]), float(tv[0]), float(tv[1]),
+            _scalar(target.omega_rad_s), float(dt),
+        )  # fmt: skip
+        return to_step_output(o)
+
+
+def to_step_output(o: FastOutput) -> StepOutput:
+    """The :class:`StepOutput` (numpy arrays) of a :class:`FastOutput`."""
+    return StepOutput(
+        u_sat=np.array([o.speed_cmd_m_s, o.yaw_rate_cmd_rad_s]),
+        u_raw=np.array([o.speed_raw_m_s, o.yaw_rate_raw_rad_s]),
+        e_v=np.array([o.e_x_m, o.e_y_m]),
+        e_norm_m=o.e_norm_m,
+        gamma=o.gamma,
+        gamma_dot=o.gamma_dot,
+        g_err=o.g_err,
+        eta=o.eta,
+        w_v=np.array([o.w_x, o.w_y]),
+        d_hat_body=np.array([o.d_hat_x, o.d_hat_y]),
+        d_v_hat_ned_m_s=np.array([o.d_v_hat_n_m_s, o.d_v_hat_e_m_s]),
+        d_w_hat_rad_s=o.d_w_hat_rad_s,
+        p_d_ned_m=np.array([o.p_d_n_m, o.p_d_e_m]),
+    )

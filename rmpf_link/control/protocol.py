@@ -1,0 +1,36 @@
+"""What the guidance tick needs of a controller (:class:`Controller`), whatever its implementation."""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from rmpf_link.control.params import LawParams
+from rmpf_link.control.step import ControllerState, StepOutput
+from rmpf_link.model.geometry import Array
+from rmpf_link.model.paths import Path
+from rmpf_link.model.poses import TargetState, VehiclePose
+
+
+class Controller(Protocol):
+    """One law (8) with its path-parameter state: stepped once a tick."""
+
+    params: LawParams
+    path: Path
+
+    @property
+    def state(self) -> ControllerState: ...
+
+    @state.setter
+    def state(self, st: ControllerState) -> None: ...
+
+    def step(self, pose: VehiclePose, target: TargetState, dt: float) -> StepOutput:
+        """One tick; ``dt`` is the time since the previous one (0 on the first)."""
+        ...
+
+    def reset(self, gamma0: float = 0.0) -> None:
+        """Restart the manoeuvre at ``gamma0`` (observers too)."""
+        ...
+
+    def set_last_command(self, u_sent: Array) -> None:
+        """The command actually sent: it drives the observers at the next tick."""
+        ...

@@ -1,0 +1,359 @@
+"""The daemon's logic between the links, without I/O: messages in, messages and log records out.
+
+:class:`DaemonEngine` owns :class:`~rmpf_link.guidance.tick.Guidance` and
+:class:`~rmpf_link.mavlink.autopilot_client.AutopilotClient`. The shell feeds it MAVLink
+messages and target payloads with their arrival times and calls :meth:`DaemonEngine.tick`
+at the loop rate; it sends what the tick returns and appends the record to the flight log.
+
+Engagement rules (README, "Engagement and safety"):
+- it streams only in ENGAGED / TARGET_LOST, i.e. while the HEARTBEAT says armed + guided;
+- with ``auto_engage`` it switches to guided and arms itself only at start-up, only a vehicle
+  it first saw *disarmed*, retrying every ``engage_retry_s`` until the HEARTBEAT agrees (an ACK
+  is not proof); it sends the arm command only once the HEARTBEAT shows the guided mode, and
+  if a vehicle it armed shows another mode before the first ENGAGED tick, it disarms it and
+  says why; once the vehicle has been engaged, or a pilot holds it armed in another mode,
+  auto-engage is off for good (a pilot's take-over is never undone, never answered by a disarm);
+- a restarted daemon finding the vehicle armed + guided simply resumes streaming.
+
+Steering (``vehicle.steering``, :mod:`rmpf_link.control.steering`): ``auto`` identifies the class from
+the HEARTBEAT and, on an ArduPilot rover or boat, its SERVOn_FUNCTION parameters (read here with
+PARAM_REQUEST_READ), using ``rudder`` until then; each decision is logged and sent as a
+STATUSTEXT. A fixed-wing is refused: nothing is streamed and auto-engage never acts
+(:attr:`DaemonEngine.refusal`; the daemon exits with code 3). A ``holonomic`` vehicle in planar
+mode holds the height it had when it engaged: PX4 gets the z position in the setpoint (its own
+position loop holds it); ArduPilot and ``ned_velocity`` ignore a position group with any bit
+set, so they get vz = k (z_engaged - z), clipped, from LOCAL_POSITION_NED.
+
+Rejected target samples are reported, not only counted: at the first tick after a rejection,
+then at most every ``REJECTION_REPORT_PERIOD_S``, a log line and a STATUSTEXT (WARNING) give the
+count by reason since the last report and the last reason's detail (e.g. a clock skew shows as
+``future``, a spoofer without the key as ``bad_tag``).
+
+3D (n = 3): a vehicle that tracks a NED velocity and a yaw rate (ROV, copter) stays level, so
+its ATTITUDE cannot give the law's body frame. With ``daemon.body_frame_3d: integrated`` (the
+default) the daemon integrates R_v itself from the commanded body rates, R_v <- R_v exp(S(w) h),
+starting level at the vehicle's heading when it engages, and sends v_f R_v e1 with w_z; the
+position always comes from LOCAL_POSITION_NED. ``attitude`` takes R_v from ATTITUDE instead
+(a vehicle that really pitches and rolls as the law asks).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from rmpf_link.control import steering as steering_id
+from rmpf_link.codec.wire import TargetSample
+from rmpf_link.config import Config
+from rmpf_link.guidance.tick import Guidance, TickResult, VehicleStatus
+from rmpf_link.guidance.intake import Verdict
+from rmpf_link.model.poses import VehiclePose
+from rmpf_link.safety.states import STREAMING_STATES, State
+from rmpf_link.model.geometry import rot_z
+from rmpf_link.model.geometry import orthonormalize, so3_exp
+from rmpf_link.mavlink.autopilot_client import AutopilotClient
+
+NAMED_VALUE_PERIOD_S = 1.0
+REJECTION_REPORT_PERIOD_S = 10.0
+
+
+@dataclass
+class TickOutput:
+    """What one tick produced; ``record`` (the flight-log line) is built on first access and kept.
+
+    Building the record is a third of a tick's work, and a lockstep run that keeps no log never
+    needs it. Everything it is built from is fixed at the tick (counters are copied), so reading
+    it later gives the same record.
+    """
+
+    messages: list[mav.MAVLink_message]
+    result: TickResult
+    log_lines: list[str]  # human-readable events (transitions, engage)
+    build_record: Callable[[], dict[str, Any]] = field(repr=False)
+
+    @functools.cached_property
+    def record(self) -> dict[str, Any]:
+        return self.build_record()
+
+
+class DaemonEngine:
+    def __init__(self, cfg: Config, hmac_key: bytes | None = None, auto_engage: bool | None = None) -> None:
+        self.cfg = cfg
+        self.guidance = Guidance(cfg, hmac_key=hmac_key)
+        self.client = AutopilotClient(cfg.autopilot_link, n=cfg.controller.n)
+        self.auto_engage = cfg.daemon.auto_engage if auto_engage is None else auto_engage
+        self._engage_allowed = self.auto_engage
+        self._next_engage_s = -math.inf
+        self._next_named_s = -math.inf
+        self._seen_vehicle = False
+        self.engage_requests_sent = 0
+        self._pending_lines: list[str] = []
+        self._integrate_3d = cfg.controller.n == 3 and cfg.daemon.body_frame_3d == "integrated"
+        self._rot_v: np.ndarray | None = None  # the integrated 3D body frame while streaming
+        self._reported_rejections = dict(self.guidance.intake.rejected)
+        self._next_rejection_report_s = -math.inf
+        self._last_rejection: Verdict | None = None
+        self.steering_decision = steering_id.UNIDENTIFIED  # configured or not, decided at the first HEARTBEAT
+        self.refusal: str | None = None  # the vehicle is not supported (fixed-wing): the daemon stops
+        self._ever_engaged = False
+        self._armed_by_us = False  # an arm command was sent and the vehicle has not been engaged since
+        self.disarms_sent = 0
+        self._hold_down_m: float | None = None  # holonomic, planar: the z (NED) to hold while streaming
+
+    # ------------------------------------------------------------------ inputs
+    def on_mavlink(self, msg: mav.MAVLink_message, now_s: float) -> None:
+        self.client.on_message(msg, now_s)
+        if msg.get_type() == "GPS_GLOBAL_ORIGIN":
+            self.guidance.intake.origin = self.client.view.origin
+
+    def on_target_bytes(self, payload: bytes, now_s: float, wall_minus_mono_s: float) -> Verdict:
+        return self._noted(self.guidance.on_target_bytes(payload, now_s, wall_minus_mono_s))
+
+    def on_target_sample(
+        self, sample: TargetSample, now_s: float, wall_minus_mono_s: float, authenticated: bool = False
+    ) -> Verdict:
+        return self._noted(self.guidance.on_target_sample(sample, now_s, wall_minus_mono_s, authenticated))
+
+    def _noted(self, verdict: Verdict) -> Verdict:
+        if verdict.measurement is None:
+            self._last_rejection = verdict
+        return verdict
+
+    # ------------------------------------------------------------------ the tick
+    def vehicle_status(self, now_s: float) -> VehicleStatus:
+        c = self.client
+        pose = c.pose()
+        if self._integrate_3d and pose is not None:
+            if self._rot_v is None or self.guidance.state not in STREAMING_STATES:
+                self._rot_v = rot_z(c.view.attitude_rpy_rad[2])  # level, at the vehicle's heading
+            pose = VehiclePose(pose.pos_ned_m, self._rot_v)
+        return VehicleStatus(c.heartbeat_age_s(now_s), c.view.armed, c.guided, pose, c.pose_age_s(now_s))
+
+    def tick(self, now_s: float) -> TickOutput:
+        c = self.client
+        messages = c.poll(now_s)
+        lines, self._pending_lines = self._pending_lines, []
+        vehicle = self.vehicle_status(now_s)
+        self._identify(now_s, messages, lines)
+        self._auto_engage_rules(now_s, vehicle, lines)
+        self._disarm_if_armed_outside_guided(vehicle, messages, lines)
+        result = self.guidance.tick(now_s, vehicle)
+        self._report_rejections(now_s, messages, lines)
+        if result.transition is not None:
+            t = result.transition
+            line = f"{t.old.value} -> {t.new.value}: {t.reason}"
+            lines.append(line)
+            severity = mav.MAV_SEVERITY_WARNING if t.new in (State.TARGET_LOST, State.HOLDING, State.DISCONNECTED) else mav.MAV_SEVERITY_INFO
+            messages.extend(c.statustexts(f"RMPF {t.new.value}: {t.reason}", severity))
+        streaming = result.state in STREAMING_STATES
+        if streaming:
+            self._engage_allowed = False
+            self._ever_engaged = True
+            self._armed_by_us = False
+        holds_height = self.guidance.n == 2 and self.guidance.steering == "holonomic" and c.view.pos_ned_m is not None
+        if not (streaming and holds_height):
+            self._hold_down_m = None
+        elif self._hold_down_m is None:
+            self._hold_down_m = float(c.view.pos_ned_m[2])  # the height it was engaged at
+            lines.append(f"holding the height it was engaged at: {-self._hold_down_m:.2f} m up (z {self._hold_down_m:.2f} m)")
+        standing_by = result.state == State.STANDBY and result.estimate.status != "uninitialised" and self.refusal is None
+        if standing_by and c.dialect == "px4" and vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s:
+            # PX4 enters OFFBOARD only while a setpoint stream exists: stop setpoints (ignored outside
+            # OFFBOARD) let a pilot hand over, and auto-engage switch, at any time
+            messages.append(c.zero_setpoint(now_s, float(c.view.pos_ned_m[2]) if holds_height else None))
+        if self._engage_allowed and standing_by:
+            if now_s >= self._next_engage_s and vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s:
+                reqs = c.engage_requests()
+                if reqs:
+                    messages.extend(reqs)
+                    self.engage_requests_sent += 1
+                    self._armed_by_us |= any(_describe(m) == "arm" for m in reqs)
+                    lines.append("auto-engage: requesting " + ", ".join(_describe(m) for m in reqs))
+                self._next_engage_s = now_s + self.cfg.daemon.engage_retry_s
+        if result.setpoint is not None and vehicle.pose is not None:
+            messages.append(self._setpoint(result.setpoint, vehicle.pose, now_s))
+            if self._integrate_3d:
+                h = 1.0 / self.cfg.daemon.rate_hz
+                self._rot_v = orthonormalize(vehicle.pose.rot @ so3_exp(result.command[1:4] * h))
+        if result.step is not None and now_s >= self._next_named_s:
+            messages.extend(c.named_values(now_s, {"rmpf_err": result.step.e_norm_m, "rmpf_gdot": result.step.gamma_dot}))
+            self._next_named_s = now_s + NAMED_VALUE_PERIOD_S
+        link = {"accepted": self.guidance.intake.accepted, "rejected": self.guidance.intake.rejected_total,
+                "lost_seq": self.guidance.intake.lost_seq}  # fmt: skip
+        return TickOutput(messages, result, lines, functools.partial(_record, now_s, vehicle, result, link))
+
+    def _setpoint(self, u: np.ndarray, pose: VehiclePose, now_s: float) -> mav.MAVLink_message:
+        """The setpoint message, with the height hold of a holonomic vehicle in planar mode."""
+        c, hold = self.client, self._hold_down_m
+        if hold is None:
+            return c.setpoint(u, pose, now_s)
+        if c.dialect == "px4":
+            return c.setpoint(u, pose, now_s, z_m=hold)
+        v = self.cfg.vehicle
+        z = float(c.view.pos_ned_m[2]) if c.view.pos_ned_m is not None else hold
+        vz = max(-v.vertical_speed_max_m_s, min(v.vertical_speed_max_m_s, v.height_gain_1_s * (hold - z)))
+        return c.setpoint(u, pose, now_s, vz_m_s=vz)
+
+    def _identify(self, now_s: float, messages: list[mav.MAVLink_message], lines: list[str]) -> None:
+        """Update the steering decision from the HEARTBEAT and the parameters read; say when it changes.
+
+        A final decision is kept: a vehicle does not change its type, and a stray or forged
+        HEARTBEAT with another MAV_TYPE must not change the law's actuation (or refuse the vehicle).
+        """
+        view = self.client.view
+        if view.mav_type is None or self.steering_decision.final:
+            return
+        d = steering_id.identify(
+            view.autopilot, view.mav_type, view.params, self.client.params_done(now_s), self.cfg.vehicle.steering
+        )
+        if d.needs_params:
+            self.client.request_params(steering_id.SERVO_FUNCTION_PARAMS)
+        if d == self.steering_decision:
+            return
+        self.steering_decision = d
+        if d.refused is not None:
+            self.refusal = d.refused
+            self.guidance.unsupported = d.refused
+            self._engage_allowed = False
+            lines.append(f"error: vehicle not supported: {d.refused}")
+            messages.extend(self.client.statustexts(f"RMPF refused: {d.refused}", mav.MAV_SEVERITY_CRITICAL))
+            return
+        self.guidance.set_steering(d.steering)
+        lines.append(f"steering {d.steering}: {d.reason}")
+        messages.extend(self.client.statustexts(f"RMPF steering {d.steering}: {d.reason}", mav.MAV_SEVERITY_INFO))
+
+    def _disarm_if_armed_outside_guided(
+        self, vehicle: VehicleStatus, messages: list[mav.MAVLink_message], lines: list[str]
+    ) -> None:
+        """A vehicle this daemon armed, showing another mode before its first ENGAGED tick, is disarmed."""
+        if not (self._armed_by_us and not self._ever_engaged and vehicle.armed and not vehicle.guided):
+            return
+        if vehicle.heartbeat_age_s > self.cfg.autopilot_link.heartbeat_timeout_s:
+            return
+        self._armed_by_us = False
+        self._engage_allowed = False
+        self.disarms_sent += 1
+        why = f"armed by rmpf_link but in mode {self.client.view.custom_mode}, not the guided mode: disarming"
+        lines.append(f"auto-engage: {why}")
+        messages.append(self.client.disarm())
+        messages.extend(self.client.statustexts(f"RMPF {why}", mav.MAV_SEVERITY_WARNING))
+
+    def _report_rejections(self, now_s: float, messages: list[mav.MAVLink_message], lines: list[str]) -> None:
+        rejected = self.guidance.intake.rejected
+        if now_s < self._next_rejection_report_s or rejected == self._reported_rejections:
+            return
+        new = {r: n - self._reported_rejections[r] for r, n in rejected.items() if n > self._reported_rejections[r]}
+        self._reported_rejections = dict(rejected)
+        self._next_rejection_report_s = now_s + REJECTION_REPORT_PERIOD_S
+        counts = ", ".join(f"{r} {n}" for r, n in new.items())
+        last = self._last_rejection
+        detail = f" (last: {last.reason}: {last.detail})" if last is not None and last.detail else ""
+        lines.append(f"target samples rejected: {counts}{detail}")
+        messages.extend(self.client.statustexts(f"RMPF target rejected: {counts}", mav.MAV_SEVERITY_WARNING))
+
+    def _auto_engage_rules(self, now_s: float, vehicle: VehicleStatus, lines: list[str]) -> None:
+        fresh = vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s
+        if not fresh:
+            return
+        if not self._seen_vehicle:
+            self._seen_vehicle = True
+            if self._engage_allowed and vehicle.armed and not vehicle.guided:
+                self._engage_allowed = False
+                lines.append("auto-engage off: the vehicle is armed in another mode (a pilot has it)")
+
+    def summary(self, duration_s: float) -> dict[str, Any]:
+        """The ``summary.json`` of a run."""
+        g = self.guidance
+        return {
+            "duration_s": duration_s,
+            "setpoints_sent": g.setpoints,
+            "target_samples_accepted": g.intake.accepted,
+            "target_samples_rejected": g.intake.rejected_total,
+            "target_rejections": dict(g.intake.rejected),
+            "estimator_counters": dict(g.estimator.counters),
+            "time_in_state_s": {k: round(v, 3) for k, v in g.time_in_state_s.items()},
+            "final_state": g.state.value,
+            "mpf_error_m": g.mpf_error_summary(),
+            "transitions": [{"from": t.old.value, "to": t.new.value, "reason": t.reason} for t in g.transitions],
+            "engage_requests_sent": self.engage_requests_sent,
+            "standoff_overrides": g.standoff_overrides,
+            "steering": {"class": g.steering, "reason": self.steering_decision.reason, "refused": self.refusal},
+            "actuation_ticks": dict(g.actuation_ticks),
+            "disarms_sent": self.disarms_sent,
+            "autopilot": {"dialect": self.client.dialect, **self.client.counters},
+        }
+
+
+def _record(now_s: float, vehicle: VehicleStatus, r: TickResult, link: dict[str, int]) -> dict[str, Any]:
+    """The flight-log record of a tick (finite numbers rounded to 1e-6, non-finite as None)."""
+    est = r.estimate
+    rec: dict[str, Any] = {
+        "t": round(now_s, 6),
+        "state": r.state.value,
+        "armed": vehicle.armed,
+        "guided": vehicle.guided,
+        "hb_age_s": _num(vehicle.heartbeat_age_s),
+        "pose_age_s": _num(vehicle.pose_age_s),
+        "target": {"status": est.status, "age_s": _num(est.age_s)}
+        if est.status == "uninitialised"
+        else {
+            "status": est.status,
+            "age_s": _num(est.age_s),
+            "pos_ned_m": _vec(est.pos_ned_m),
+            "heading_rad": _num(est.heading_rad),
+            "vel_ned_m_s": _vec(est.vel_ned_m_s),
+            "yaw_rate_rad_s": _num(est.yaw_rate_rad_s),
+            "cov_diag": _vec(np.diag(est.cov)) if est.cov.size else [],
+        },
+        "link": link,
+    }
+    if vehicle.pose is not None:
+        rec["vehicle"] = {"pos_ned_m": _vec(vehicle.pose.pos_ned_m), "heading_rad": _num(vehicle.pose.heading_rad)}
+    if r.step is not None:
+        s = r.step
+        rec["mpf"] = {
+            "gamma": _num(s.gamma),
+            "gamma_dot": _num(s.gamma_dot),
+            "g_err": _num(s.g_err),
+            "eta": _num(s.eta),
+            "e_v": _vec(s.e_v),
+            "e_norm_m": _num(s.e_norm_m),
+            "u_raw": _vec(s.u_raw),
+            "u_sat": _vec(s.u_sat),
+            "u_act": _vec(r.command) if r.command is not None else None,
+            "u_sent": _vec(r.setpoint) if r.setpoint is not None else None,
+            "actuation": r.actuation,
+            "w_v": _vec(s.w_v),
+            "d_hat_body": _vec(s.d_hat_body),
+            "d_v_hat_ned_m_s": _vec(s.d_v_hat_ned_m_s),
+            "d_w_hat_rad_s": _num(s.d_w_hat_rad_s),
+            "p_d_ned_m": _vec(s.p_d_ned_m),
+        }
+    if r.override:
+        rec["override"] = r.override
+    if r.transition is not None:
+        rec["transition"] = {"from": r.transition.old.value, "to": r.transition.new.value, "reason": r.transition.reason}
+    return rec
+
+
+def _describe(msg: mav.MAVLink_message) -> str:
+    if msg.get_type() == "COMMAND_LONG":
+        if msg.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            return "arm"
+        if msg.command == mav.MAV_CMD_DO_SET_MODE:
+            return f"mode {int(msg.param2)}"
+    return msg.get_type()
+
+
+def _num(x: float) -> float | None:
+    x = float(x)
+    return round(x, 6) if x - x == 0.0 else None  # x - x is nan for nan and +-inf
+
+
+def _vec(a: np.ndarray) -> list[float | None]:
+    return [round(x, 6) if x - x == 0.0 else None for x in np.asarray(a, dtype=float).ravel().tolist()]

@@ -1,0 +1,263 @@
+"""The guidance tick: intake -> estimator -> state machine -> law (8) -> envelope -> ramp (no I/O).
+
+:class:`Guidance` is driven by the loop (or a test) with explicit times on the daemon's
+monotonic clock: ``on_target_*`` as samples arrive (the estimator is updated at once, at the
+sample's source time), ``tick(now, vehicle)`` at the loop rate. It returns what to send
+(or ``None``: do not stream) and a log record; it never touches a socket or a clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from rmpf_link.control import actuation
+from rmpf_link.control.actuation import ActuationParams, SteeringClass
+from rmpf_link.codec.wire import TargetSample
+from rmpf_link.config import Config
+from rmpf_link.control.factory import make_controller
+from rmpf_link.control.params import LawParams
+from rmpf_link.control.step import StepOutput
+from rmpf_link.model.poses import VehiclePose
+from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
+from rmpf_link.safety.states import STREAMING_STATES, Inputs, State, Transition, next_state
+from rmpf_link.estimation import make_estimator
+from rmpf_link.estimation.types import TargetEstimate
+from rmpf_link.model.geometry import Array, wrap_angle_rad
+from rmpf_link.model.paths import nearest_gamma, path_from_config
+
+RMS_WINDOW_S = 60.0
+
+
+@dataclass(frozen=True)
+class VehicleStatus:
+    """What the autopilot link knows at a tick."""
+
+    heartbeat_age_s: float
+    armed: bool
+    guided: bool
+    pose: VehiclePose | None
+    pose_age_s: float
+
+
+@dataclass(frozen=True)
+class TickResult:
+    state: State
+    transition: Transition | None
+    command: Array | None  # u_v to send (after saturation, envelope and ramp), None: do not stream
+    step: StepOutput | None
+    estimate: TargetEstimate
+    override: str | None  # why the law's command was replaced (stand-off), else None
+    setpoint: Array | None = None  # what goes into the setpoint: ``command`` with the yaw rate scheduled (rudder)
+    actuation: str | None = None  # planar: the actuation rule used (actuation.MODE_*)
+
+
+class Guidance:
+    """State of the daemon's logic between ticks."""
+
+    def __init__(self, cfg: Config, hmac_key: bytes | None = None) -> None:
+        self.cfg = cfg
+        self.n = cfg.controller.n
+        self.params = LawParams.from_config(cfg.controller)
+        self.path = path_from_config(cfg.path)
+        self.controller = make_controller(self.params, self.path)
+        self.estimator = make_estimator(cfg.estimator)
+        tl = cfg.target_link
+        self.intake = TargetIntake(
+            IntakeParams(tl.max_age_s, tl.max_target_speed_m_s, tl.gate_margin_m, hmac_key=hmac_key)
+        )
+        self.state = State.DISCONNECTED
+        self.time_in_state_s: dict[str, float] = {s.value: 0.0 for s in State}
+        self.transitions: list[Transition] = []
+        self.setpoints = 0
+        self.standoff_overrides = 0
+        self.actuation_ticks = {actuation.MODE_SPEED_FLOOR: 0, actuation.MODE_TURN_BEHIND: 0}
+        self.unsupported: str | None = None  # the vehicle cannot be flown by this law: never stream
+        self._turn_side = 0
+        self.actuation_params = self._actuation_params("rudder" if cfg.vehicle.steering == "auto" else cfg.vehicle.steering)
+        self._last_tick: float | None = None
+        self._engaged_at: float | None = None
+        self._lost_since: float | None = None
+        self._errors: deque[tuple[float, float]] = deque()
+        self.last_error_m: float | None = None
+
+    # ------------------------------------------------------------------ the vehicle
+    def _actuation_params(self, steering: SteeringClass) -> ActuationParams:
+        lim = self.cfg.controller.limits
+        v = self.cfg.vehicle
+        return ActuationParams(
+            steering, v.full_authority_speed_m_s, v.steerage_speed_m_s, lim.speed_min_m_s, lim.speed_max_m_s, lim.yaw_rate_max_rad_s
+        )
+
+    @property
+    def steering(self) -> SteeringClass:
+        return self.actuation_params.steering
+
+    def set_steering(self, steering: SteeringClass) -> None:
+        """The vehicle's steering class (identified by the engine, or configured)."""
+        if steering != self.actuation_params.steering:
+            self.actuation_params = self._actuation_params(steering)
+            self._turn_side = 0
+
+    # ------------------------------------------------------------------ target input
+    def last_target_heading_rad(self) -> float:
+        """The estimated heading (for MAVLink targets that do not report theirs)."""
+        return float(self.estimator.estimate(self._last_tick or 0.0).heading_rad) if self.intake.accepted else 0.0
+
+    def on_target_bytes(self, payload: bytes, arrival_mono_s: float, wall_minus_mono_s: float) -> Verdict:
+        """A wire-format sample arrived: validate, then fuse at once."""
+        return self._fuse(self.intake.accept_bytes(payload, arrival_mono_s, wall_minus_mono_s))
+
+    def on_target_sample(
+        self, sample: TargetSample, arrival_mono_s: float, wall_minus_mono_s: float, authenticated: bool = False
+    ) -> Verdict:
+        """A sample already decoded by its link (e.g. MAVLink FOLLOW_TARGET): validate, then fuse."""
+        return self._fuse(self.intake.accept_sample(sample, arrival_mono_s, wall_minus_mono_s, authenticated))
+
+    def _fuse(self, verdict: Verdict) -> Verdict:
+        if verdict.measurement is not None:
+            self.estimator.update(verdict.measurement)
+        return verdict
+
+    # ------------------------------------------------------------------ the tick
+    def tick(self, now_s: float, vehicle: VehicleStatus) -> TickResult:
+        dt = 0.0 if self._last_tick is None else max(0.0, now_s - self._last_tick)
+        if self._last_tick is not None:
+            self.time_in_state_s[self.state.value] += dt
+        self._last_tick = now_s
+        self.estimator.predict(now_s)
+        est = self.estimator.estimate(now_s)
+        if est.status == "lost":
+            self._lost_since = now_s if self._lost_since is None else self._lost_since
+        else:
+            self._lost_since = None
+        envelope = self._envelope(vehicle.pose, est)
+        inputs = Inputs(
+            heartbeat_fresh=vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s,
+            armed=vehicle.armed,
+            guided=vehicle.guided,
+            pose_fresh=vehicle.pose is not None and vehicle.pose_age_s <= self.cfg.daemon.pose_timeout_s,
+            target_status=est.status,
+            target_lost_for_s=0.0 if self._lost_since is None else now_s - self._lost_since,
+            hold_timeout_s=self.cfg.safety.hold_timeout_s,
+            envelope_violation=envelope,
+            unsupported=self.unsupported,
+        )
+        new_state, reason = next_state(self.state, inputs)
+        transition = None
+        if new_state != self.state:
+            transition = Transition(self.state, new_state, reason)
+            self.transitions.append(transition)
+            if new_state in STREAMING_STATES and self.state not in STREAMING_STATES:
+                self._engage(now_s, vehicle.pose, est)
+            self.state = new_state
+        if self.state not in STREAMING_STATES or vehicle.pose is None:
+            return TickResult(self.state, transition, None, None, est, None)
+
+        target = est.target_state(self.n)
+        step = self.controller.step(vehicle.pose, target, dt if self._engaged_at != now_s else 0.0)
+        command, override, mode = self._actuate(step, vehicle.pose, est)
+        command = self._ramp(now_s, command)
+        self.controller.set_last_command(command)  # the observers see the command (the rate to achieve)
+        setpoint = command
+        if self.n == 2 and self.actuation_params.needs_way_on:
+            setpoint = command.copy()
+            setpoint[1] = actuation.yaw_rate_setpoint(self.actuation_params, float(command[0]), float(command[1]))
+        self.setpoints += 1
+        self.last_error_m = step.e_norm_m
+        self._errors.append((now_s, step.e_norm_m))
+        while self._errors and self._errors[0][0] < now_s - RMS_WINDOW_S:
+            self._errors.popleft()
+        return TickResult(self.state, transition, command, step, est, override, setpoint, mode)
+
+    # ------------------------------------------------------------------ pieces
+    def _engage(self, now_s: float, pose: VehiclePose | None, est: TargetEstimate) -> None:
+        """Entering a streaming state: gamma, the observers and the turn side restart (the authors' code)."""
+        self._turn_side = 0
+        gamma0 = 0.0
+        if self.cfg.daemon.start_gamma == "nearest" and pose is not None:
+            t = est.target_state(self.n)
+            nose = pose.pos_ned_m + pose.rot @ self.params.epsilon_m
+            gamma0 = nearest_gamma(self.path, t.rot.T @ (nose - t.pos_ned_m))
+        self.controller.reset(gamma0)
+        self._engaged_at = now_s
+
+    def _envelope(self, pose: VehiclePose | None, est: TargetEstimate) -> str | None:
+        if pose is None or est.status == "uninitialised":
+            return None
+        s = self.cfg.safety
+        p, q = pose.pos_ned_m, est.pos_ned_m
+        r_t = math.hypot(p[0] - q[0], p[1] - q[1])
+        if r_t > s.max_range_from_target_m:
+            return f"range from target {r_t:.0f} m > {s.max_range_from_target_m:g} m"
+        r_o = math.hypot(p[0], p[1])
+        if r_o > s.max_range_from_origin_m:
+            return f"range from origin {r_o:.0f} m > {s.max_range_from_origin_m:g} m"
+        return None
+
+    def _actuate(self, step: StepOutput, pose: VehiclePose, est: TargetEstimate) -> tuple[Array, str | None, str | None]:
+        """The law's saturated command, or the stand-off's, made one the vehicle can act on (planar)."""
+        u, override, bearing = self._standoff(step.u_sat, pose, est)
+        if self.n != 2:
+            return u, override, None
+        if bearing is None:
+            eps = self.params.epsilon_m
+            speed, bearing = actuation.desired_velocity(float(step.u_raw[0]), float(step.u_raw[1]), float(eps[0]), float(eps[1]))
+        else:
+            speed = float(self.params.u_max[0])  # the stand-off: away at full speed
+        a = actuation.actuate(self.actuation_params, self._turn_side, speed, bearing, float(u[0]), float(u[1]))
+        self._turn_side = a.turn_side
+        if a.mode != actuation.MODE_LAW:
+            self.actuation_ticks[a.mode] += 1
+        return np.array([a.speed_m_s, a.yaw_rate_rad_s]), override, a.mode
+
+    def _standoff(self, u: Array, pose: VehiclePose, est: TargetEstimate) -> tuple[Array, str | None, float | None]:
+        """Inside the minimum stand-off: steer away from the target instead of following the law.
+
+        Returns the command, the reason, and the direction steered to off the nose (None: the law's).
+        """
+        away = pose.pos_ned_m[:2] - est.pos_ned_m[:2]
+        dist = math.hypot(away[0], away[1])
+        if dist >= self.cfg.safety.min_standoff_m:
+            return u, None, None
+        self.standoff_overrides += 1
+        bearing = math.atan2(away[1], away[0]) if dist > 1e-6 else pose.heading_rad
+        err = wrap_angle_rad(bearing - pose.heading_rad)
+        out = u.copy()
+        lo, hi = self.params.u_min, self.params.u_max
+        out[0] = float(np.clip(hi[0] * max(0.0, math.cos(err)), lo[0], hi[0]))
+        out[-1] = float(np.clip(err, lo[-1], hi[-1]))  # yaw rate is the last channel (n = 2 and 3)
+        if out.shape[0] == 4:
+            out[1:3] = 0.0
+        return out, f"inside the {self.cfg.safety.min_standoff_m:g} m stand-off ({dist:.1f} m): steering away", err
+
+    def _ramp(self, now_s: float, u: Array) -> Array:
+        """The engage ramp: alpha = (t - t_engaged) / engage_ramp_s scales the command up from 0.
+
+        A rudder vehicle (planar) keeps the speed its turn needs, v_turn(w), and its turn rate:
+        only the speed above v_turn(w) is ramped. Ramping the turn of a vehicle that turns only
+        with way on would only delay the turn it must make (and take it farther off the path).
+        """
+        ramp = self.cfg.safety.engage_ramp_s
+        if ramp <= 0.0 or self._engaged_at is None:
+            return u
+        alpha = min(1.0, (now_s - self._engaged_at) / ramp)
+        if alpha >= 1.0:
+            return u
+        if self.n == 2 and self.actuation_params.needs_way_on:
+            v_turn = actuation.turn_speed_m_s(self.actuation_params, float(u[1]))
+            v = v_turn + alpha * max(0.0, float(u[0]) - v_turn)
+            return np.array([max(v, float(self.params.u_min[0])), float(u[1])])
+        out = alpha * u
+        out[0] = max(out[0], self.params.u_min[0])
+        return out
+
+    # ------------------------------------------------------------------ summary
+    def mpf_error_summary(self) -> dict[str, float | None]:
+        if not self._errors:
+            return {"last": self.last_error_m, "rms_last_60s": None}
+        e = np.array([x for _, x in self._errors])
+        return {"last": self.last_error_m, "rms_last_60s": float(np.sqrt(np.mean(e * e)))}

@@ -1,0 +1,334 @@
+"""The companion side of the MAVLink 2 link to an autopilot, sans-IO.
+
+Message objects in (:meth:`AutopilotClient.on_message`), message objects out (``poll``,
+``setpoint``, ``statustext``, ``named_values``); the shell packs and sends them. It never
+opens a socket or reads a clock: every call takes ``now_s`` (the daemon's monotonic clock).
+
+Conventions (REFERENCE section 3):
+- identity: MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 1 Hz HEARTBEAT;
+- ArduPilot Rover/boat: velocity + yaw-rate setpoint in BODY_NED (8), vx = v_f, vy = 0
+  (Rover reads |(vx, vy)| with the sign of vx as speed in every frame), type_mask 1479;
+  guided = custom_mode 15 (Rover/boat) or 4 (Copter/Sub);
+- PX4: LOCAL_NED (1) with the true NED velocity vector; guided = OFFBOARD (main mode 6);
+- ``ned_velocity`` (the SITL's 3D plant, or a copter in GUIDED): LOCAL_NED velocity vector
+  v_f R_v e1 and the yaw rate.
+The dialect follows the autopilot's HEARTBEAT (MAV_AUTOPILOT_PX4 -> px4) unless the config
+says ``ned_velocity``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from rmpf_link.config import AutopilotLinkConfig
+from rmpf_link.model.poses import VehiclePose
+from rmpf_link.model.geodesy import GeoOrigin
+from rmpf_link.model.geometry import Array, rot2, rot3_from_euler
+
+TYPE_MASK_VEL_YAWRATE = 1479  # 0x05C7: ignore position, acceleration and yaw
+TYPE_MASK_VEL_Z_YAWRATE = TYPE_MASK_VEL_YAWRATE & ~0x004  # 1475: the same with the z position used (PX4 height hold)
+FRAME_LOCAL_NED = mav.MAV_FRAME_LOCAL_NED  # 1
+FRAME_BODY_NED = mav.MAV_FRAME_BODY_NED  # 8
+PX4_OFFBOARD_MAIN_MODE = 6
+ROVER_GUIDED = 15
+COPTER_GUIDED = 4
+ROVER_TYPES = (mav.MAV_TYPE_GROUND_ROVER, mav.MAV_TYPE_SURFACE_BOAT)
+HEARTBEAT_PERIOD_S = 1.0
+STREAM_REQUEST_PERIOD_S = 5.0
+ORIGIN_REQUEST_PERIOD_S = 2.0
+ARM_MAGIC_FORCE = 21196
+PARAM_RETRY_S = 2.0  # unanswered PARAM_REQUEST_READs are resent this often ...
+PARAM_TIMEOUT_S = 10.0  # ... until this long after the first (names the autopilot does not have get no answer)
+STATUSTEXT_BYTES = 50
+
+
+@dataclass
+class AutopilotView:
+    """What the client has heard from the autopilot."""
+
+    heartbeat_at_s: float = -math.inf
+    autopilot: int | None = None
+    mav_type: int | None = None
+    armed: bool = False
+    custom_mode: int = 0
+    boot_ms: int = -1
+    reboots: int = 0
+    pos_ned_m: Array | None = None
+    pos_at_s: float = -math.inf
+    attitude_rpy_rad: tuple[float, float, float] | None = None
+    yaw_rate_rad_s: float = 0.0
+    att_at_s: float = -math.inf
+    origin: GeoOrigin | None = None
+    statustexts: list[str] = field(default_factory=list)
+    acks: dict[int, int] = field(default_factory=dict)  # command -> last result
+    params: dict[str, float] = field(default_factory=dict)  # PARAM_VALUE answers: name -> value
+
+
+class AutopilotClient:
+    """Tracks the autopilot's state and builds the messages the daemon sends."""
+
+    def __init__(self, cfg: AutopilotLinkConfig, n: int = 2) -> None:
+        self.cfg = cfg
+        self.n = n
+        self.view = AutopilotView()
+        self._next_heartbeat_s = -math.inf
+        self._next_stream_request_s = -math.inf
+        self._next_origin_request_s = -math.inf
+        self._boot_at_s: float | None = None
+        self._statustext_id = 0
+        self._wanted_params: tuple[str, ...] = ()
+        self._params_first_s: float | None = None
+        self._next_param_request_s = -math.inf
+        self.counters = {"heartbeats_rx": 0, "telemetry_rx": 0, "ignored_rx": 0, "invalid_rx": 0, "reboots": 0}
+
+    # ------------------------------------------------------------------ identity and dialect
+    @property
+    def dialect(self) -> str:
+        if self.cfg.dialect == "ned_velocity":
+            return "ned_velocity"
+        if self.view.autopilot == mav.MAV_AUTOPILOT_PX4:
+            return "px4"
+        return self.cfg.dialect
+
+    @property
+    def guided(self) -> bool:
+        if self.dialect == "px4":
+            return (self.view.custom_mode >> 16) & 0xFF == PX4_OFFBOARD_MAIN_MODE
+        return self.view.custom_mode == self.guided_custom_mode
+
+    @property
+    def guided_custom_mode(self) -> int:
+        if self.dialect == "px4":
+            return PX4_OFFBOARD_MAIN_MODE << 16
+        return ROVER_GUIDED if self.view.mav_type in ROVER_TYPES or self.view.mav_type is None else COPTER_GUIDED
+
+    # ------------------------------------------------------------------ input
+    def on_message(self, msg: mav.MAVLink_message, now_s: float) -> None:
+        """Absorb one message from the link (others' messages are ignored).
+
+        Telemetry with a non-finite value or an EKF origin off the globe is dropped and counted
+        (``invalid_rx``): a well-framed but corrupt message must not reach the law's state.
+        """
+        if msg.get_srcSystem() != self.cfg.target_system:
+            self.counters["ignored_rx"] += 1
+            return
+        kind = msg.get_type()
+        if not _valid(kind, msg):
+            self.counters["invalid_rx"] += 1
+            return
+        v = self.view
+        if kind == "HEARTBEAT":
+            if msg.get_srcComponent() != self.cfg.target_component or msg.autopilot == mav.MAV_AUTOPILOT_INVALID:
+                return  # another component (camera, GCS relay, another companion)
+            v.heartbeat_at_s = now_s
+            v.autopilot, v.mav_type = msg.autopilot, msg.type
+            v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+            v.custom_mode = int(msg.custom_mode)
+            self.counters["heartbeats_rx"] += 1
+        elif kind == "LOCAL_POSITION_NED":
+            self._boot(int(msg.time_boot_ms), now_s)
+            v.pos_ned_m = np.array([msg.x, msg.y, msg.z], dtype=float)
+            v.pos_at_s = now_s
+            self.counters["telemetry_rx"] += 1
+        elif kind == "ATTITUDE":
+            self._boot(int(msg.time_boot_ms), now_s)
+            v.attitude_rpy_rad = (float(msg.roll), float(msg.pitch), float(msg.yaw))
+            v.yaw_rate_rad_s = float(msg.yawspeed)
+            v.att_at_s = now_s
+            self.counters["telemetry_rx"] += 1
+        elif kind == "GPS_GLOBAL_ORIGIN":
+            v.origin = GeoOrigin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        elif kind == "COMMAND_ACK":
+            v.acks[int(msg.command)] = int(msg.result)
+        elif kind == "PARAM_VALUE":
+            v.params[_text(msg.param_id)] = float(msg.param_value)
+        elif kind == "STATUSTEXT":
+            v.statustexts.append(_text(msg.text))
+            del v.statustexts[:-20]
+
+    def _boot(self, boot_ms: int, now_s: float) -> None:
+        """A boot time that goes backwards by more than 2 s is an autopilot reboot."""
+        v = self.view
+        if v.boot_ms >= 0 and boot_ms + 2000 < v.boot_ms:
+            v.reboots += 1
+            self.counters["reboots"] += 1
+            v.origin = None
+            v.pos_ned_m, v.attitude_rpy_rad = None, None
+            self._next_stream_request_s = now_s
+            self._next_origin_request_s = now_s
+        v.boot_ms = boot_ms
+
+    # ------------------------------------------------------------------ derived state
+    def heartbeat_age_s(self, now_s: float) -> float:
+        return now_s - self.view.heartbeat_at_s
+
+    def pose(self) -> VehiclePose | None:
+        """The vehicle pose for the law: planar (n = 2) or full attitude (n = 3)."""
+        v = self.view
+        if v.pos_ned_m is None or v.attitude_rpy_rad is None:
+            return None
+        if self.n == 2:
+            return VehiclePose(v.pos_ned_m[:2].copy(), rot2(v.attitude_rpy_rad[2]))
+        return VehiclePose(v.pos_ned_m.copy(), rot3_from_euler(*v.attitude_rpy_rad))
+
+    def pose_age_s(self, now_s: float) -> float:
+        return now_s - min(self.view.pos_at_s, self.view.att_at_s)
+
+    # ------------------------------------------------------------------ output
+    def poll(self, now_s: float) -> list[mav.MAVLink_message]:
+        """Periodic messages due now: HEARTBEAT, telemetry-rate requests, EKF-origin requests."""
+        out: list[mav.MAVLink_message] = []
+        if now_s >= self._next_heartbeat_s:
+            out.append(
+                mav.MAVLink_heartbeat_message(
+                    mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE, 3
+                )
+            )
+            self._next_heartbeat_s = now_s + HEARTBEAT_PERIOD_S
+        alive = self.heartbeat_age_s(now_s) <= self.cfg.heartbeat_timeout_s
+        if alive and now_s >= self._next_stream_request_s and self.pose_age_s(now_s) > 2.0 / self.cfg.telemetry_rate_hz:
+            interval_us = 1e6 / self.cfg.telemetry_rate_hz
+            for msg_id in (mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mav.MAVLINK_MSG_ID_ATTITUDE):
+                out.append(self.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval_us))
+            self._next_stream_request_s = now_s + STREAM_REQUEST_PERIOD_S
+        if alive and self.view.origin is None and now_s >= self._next_origin_request_s:
+            out.append(self.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN))
+            self._next_origin_request_s = now_s + ORIGIN_REQUEST_PERIOD_S
+        if alive:
+            out.extend(self._param_requests(now_s))
+        return out
+
+    def request_params(self, names: tuple[str, ...]) -> None:
+        """Read these parameters (PARAM_REQUEST_READ from the next ``poll``, resent until answered or timed out)."""
+        self._wanted_params = names
+
+    def params_done(self, now_s: float) -> bool:
+        """Every wanted parameter has been answered, or ``PARAM_TIMEOUT_S`` has passed since the first request.
+
+        False while nothing has been requested.
+        """
+        if self._params_first_s is None:
+            return False
+        if all(n in self.view.params for n in self._wanted_params):
+            return True
+        return now_s - self._params_first_s >= PARAM_TIMEOUT_S
+
+    def _param_requests(self, now_s: float) -> list[mav.MAVLink_message]:
+        if not self._wanted_params or now_s < self._next_param_request_s or self.params_done(now_s):
+            return []
+        if self._params_first_s is None:
+            self._params_first_s = now_s
+        self._next_param_request_s = now_s + PARAM_RETRY_S
+        t, c = self.cfg.target_system, self.cfg.target_component
+        return [
+            mav.MAVLink_param_request_read_message(t, c, name.encode(), -1)
+            for name in self._wanted_params
+            if name not in self.view.params
+        ]
+
+    def command(self, command: int, *params: float) -> mav.MAVLink_command_long_message:
+        p = list(params) + [0.0] * (7 - len(params))
+        return mav.MAVLink_command_long_message(self.cfg.target_system, self.cfg.target_component, command, 0, *p)
+
+    def engage_requests(self) -> list[mav.MAVLink_message]:
+        """Switch to the guided mode, and only once the HEARTBEAT shows it, arm (auto-engage only).
+
+        The order matters: an ArduSub refuses GUIDED without a position estimate but arms in
+        MANUAL, where a live joystick drives the thrusters. Success is read from the HEARTBEAT
+        (an ACK is not proof), so the caller resends until it agrees.
+        """
+        if not self.guided:
+            if self.dialect == "px4":
+                return [self.command(mav.MAV_CMD_DO_SET_MODE, 1, PX4_OFFBOARD_MAIN_MODE, 0)]
+            return [self.command(mav.MAV_CMD_DO_SET_MODE, 1, self.guided_custom_mode)]
+        if not self.view.armed:
+            return [self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)]
+        return []
+
+    def disarm(self) -> mav.MAVLink_command_long_message:
+        """MAV_CMD_COMPONENT_ARM_DISARM with param1 = 0."""
+        return self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+
+    def setpoint(
+        self, u: Array, pose: VehiclePose, now_s: float, vz_m_s: float = 0.0, z_m: float | None = None
+    ) -> mav.MAVLink_set_position_target_local_ned_message:
+        """SET_POSITION_TARGET_LOCAL_NED velocity + yaw rate for command u_v in this autopilot's frame.
+
+        Planar commands carry ``vz_m_s`` as the vertical velocity; ``z_m`` (NED down) also sends
+        the z position (type_mask 1475), which PX4 holds with its own position loop.
+        """
+        v_f, yaw_rate = float(u[0]), float(u[-1])
+        if self.dialect == "ardupilot":
+            frame, vel = FRAME_BODY_NED, (v_f, 0.0, vz_m_s)
+        else:
+            body_x = pose.rot[:, 0]
+            vel3 = np.array([0.0, 0.0, vz_m_s])
+            vel3[: body_x.shape[0]] = v_f * body_x
+            frame, vel = FRAME_LOCAL_NED, (float(vel3[0]), float(vel3[1]), float(vel3[2]))
+        mask = TYPE_MASK_VEL_YAWRATE if z_m is None else TYPE_MASK_VEL_Z_YAWRATE
+        return mav.MAVLink_set_position_target_local_ned_message(
+            self._time_boot_ms(now_s),
+            self.cfg.target_system,
+            self.cfg.target_component,
+            frame,
+            mask,
+            0.0, 0.0, 0.0 if z_m is None else z_m,
+            vel[0], vel[1], vel[2],
+            0.0, 0.0, 0.0,
+            0.0, yaw_rate,
+        )
+
+    def zero_setpoint(self, now_s: float, z_m: float | None = None) -> mav.MAVLink_set_position_target_local_ned_message:
+        """A stop setpoint (PX4 needs a stream before OFFBOARD can be entered); ``z_m`` holds that height."""
+        frame = FRAME_BODY_NED if self.dialect == "ardupilot" else FRAME_LOCAL_NED
+        mask = TYPE_MASK_VEL_YAWRATE if z_m is None else TYPE_MASK_VEL_Z_YAWRATE
+        return mav.MAVLink_set_position_target_local_ned_message(
+            self._time_boot_ms(now_s), self.cfg.target_system, self.cfg.target_component, frame,
+            mask, 0, 0, 0.0 if z_m is None else z_m, 0, 0, 0, 0, 0, 0, 0, 0,
+        )
+
+    def statustexts(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> list[mav.MAVLink_statustext_message]:
+        """STATUSTEXT for ``text``: one message up to 50 bytes, else MAVLink 2 chunks.
+
+        Chunks share a non-zero ``id`` and count ``chunk_seq`` from 0; the last is shorter than
+        50 bytes (zero-padded: an empty one follows a text of a multiple of 50 bytes), so a ground
+        station reassembles the whole reason instead of showing its first 50 bytes.
+        """
+        data = text.encode("utf-8")
+        if len(data) <= STATUSTEXT_BYTES:
+            return [mav.MAVLink_statustext_message(severity, data)]
+        self._statustext_id = self._statustext_id % 0xFFFF + 1
+        chunks = [data[i : i + STATUSTEXT_BYTES] for i in range(0, len(data), STATUSTEXT_BYTES)]
+        if len(chunks[-1]) == STATUSTEXT_BYTES:
+            chunks.append(b"")
+        return [mav.MAVLink_statustext_message(severity, c, self._statustext_id, k) for k, c in enumerate(chunks)]
+
+    def named_values(self, now_s: float, values: dict[str, float]) -> list[mav.MAVLink_named_value_float_message]:
+        """NAMED_VALUE_FLOAT (names up to 10 characters) for the ground station's graphs."""
+        t = self._time_boot_ms(now_s)
+        return [mav.MAVLink_named_value_float_message(t, k.encode()[:10], float(x)) for k, x in values.items()]
+
+    def _time_boot_ms(self, now_s: float) -> int:
+        if self._boot_at_s is None:
+            self._boot_at_s = now_s
+        return int((now_s - self._boot_at_s) * 1000.0) & 0xFFFFFFFF
+
+
+def _valid(kind: str, msg: mav.MAVLink_message) -> bool:
+    if kind == "LOCAL_POSITION_NED":
+        return all(math.isfinite(v) for v in (msg.x, msg.y, msg.z))
+    if kind == "ATTITUDE":
+        return all(math.isfinite(v) for v in (msg.roll, msg.pitch, msg.yaw, msg.yawspeed))
+    if kind == "GPS_GLOBAL_ORIGIN":
+        return abs(msg.latitude) <= 900_000_000 and abs(msg.longitude) <= 1_800_000_000
+    return True
+
+
+def _text(raw: object) -> str:
+    if isinstance(raw, bytes):
+        return raw.split(b"\0", 1)[0].decode("utf-8", "replace")
+    return str(raw).split("\0", 1)[0]

@@ -1,0 +1,116 @@
+"""The companion's MAVLink side: identity, telemetry requests, frames per autopilot, mode truth."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from rmpf_link.config import AutopilotLinkConfig
+from rmpf_link.model.poses import VehiclePose
+from rmpf_link.model.geometry import rot2
+from rmpf_link.mavlink.autopilot_client import TYPE_MASK_VEL_YAWRATE, AutopilotClient
+
+
+def from_vehicle(msg, sysid=1, compid=1):
+    msg._header = mav.MAVLink_header(msg.id, srcSystem=sysid, srcComponent=compid)
+    return msg
+
+
+def heartbeat(autopilot=mav.MAV_AUTOPILOT_ARDUPILOTMEGA, mav_type=mav.MAV_TYPE_SURFACE_BOAT, armed=True, mode=15):
+    base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    return from_vehicle(mav.MAVLink_heartbeat_message(mav_type, autopilot, base, mode, 4, 3))
+
+
+def test_identity_heartbeat_and_requests():
+    c = AutopilotClient(AutopilotLinkConfig(telemetry_rate_hz=20.0))
+    out = c.poll(0.0)
+    hb = [m for m in out if m.get_type() == "HEARTBEAT"]
+    assert hb and hb[0].type == mav.MAV_TYPE_ONBOARD_CONTROLLER and hb[0].autopilot == mav.MAV_AUTOPILOT_INVALID
+    assert not [m for m in out if m.get_type() == "COMMAND_LONG"]  # nobody to ask yet
+    c.on_message(heartbeat(), 0.1)
+    out = c.poll(0.2)
+    cmds = [(m.command, m.param1, m.param2) for m in out if m.get_type() == "COMMAND_LONG"]
+    assert (mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 50_000) in cmds
+    assert (mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_ATTITUDE, 50_000) in cmds
+    assert (mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0) in cmds
+    assert c.poll(0.5) == []  # heartbeat at 1 Hz, requests rate-limited
+    c.on_message(from_vehicle(mav.MAVLink_gps_global_origin_message(411850000, -87040000, 12000)), 0.6)
+    assert math.isclose(c.view.origin.lat_deg, 41.185) and c.view.origin.alt_m == 12.0
+
+
+def test_mode_truth_from_heartbeat_only():
+    c = AutopilotClient(AutopilotLinkConfig())
+    c.on_message(heartbeat(armed=False, mode=0), 0.0)
+    assert not c.view.armed and not c.guided
+    c.on_message(from_vehicle(mav.MAVLink_command_ack_message(mav.MAV_CMD_DO_SET_MODE, 0)), 0.1)
+    assert not c.guided  # an ACK is not proof
+    c.on_message(heartbeat(armed=True, mode=15), 1.0)
+    assert c.view.armed and c.guided
+    c.on_message(heartbeat(mav_type=mav.MAV_TYPE_QUADROTOR, mode=4), 2.0)
+    assert c.guided  # Copter GUIDED is 4
+    c.on_message(heartbeat(autopilot=mav.MAV_AUTOPILOT_PX4, mav_type=mav.MAV_TYPE_QUADROTOR, mode=6 << 16), 3.0)
+    assert c.dialect == "px4" and c.guided
+    # other systems and components are ignored
+    c.on_message(from_vehicle(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3), sysid=255), 4.0)
+    c.on_message(from_vehicle(mav.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3), compid=191), 4.0)
+    assert c.view.heartbeat_at_s == 3.0
+
+
+def test_setpoint_frames_per_autopilot():
+    pose = VehiclePose(np.zeros(2), rot2(math.pi / 2))  # heading east
+    u = np.array([1.5, -0.2])
+    ap = AutopilotClient(AutopilotLinkConfig())
+    ap.on_message(heartbeat(), 0.0)
+    sp = ap.setpoint(u, pose, 1.0)
+    assert (sp.coordinate_frame, sp.type_mask) == (mav.MAV_FRAME_BODY_NED, TYPE_MASK_VEL_YAWRATE)
+    assert (sp.vx, sp.vy, sp.vz, sp.yaw_rate) == (1.5, 0.0, 0.0, -0.2)
+    px4 = AutopilotClient(AutopilotLinkConfig())
+    px4.on_message(heartbeat(autopilot=mav.MAV_AUTOPILOT_PX4), 0.0)
+    sp = px4.setpoint(u, pose, 1.0)
+    assert sp.coordinate_frame == mav.MAV_FRAME_LOCAL_NED
+    assert np.allclose([sp.vx, sp.vy, sp.vz], [0.0, 1.5, 0.0], atol=1e-12) and sp.yaw_rate == np.float32(-0.2)
+    # the type mask ignores position, acceleration and yaw (bits 0-2, 6-8, 10)
+    assert TYPE_MASK_VEL_YAWRATE == 0b101_1100_0111
+
+
+def test_pose_and_reboot_detection():
+    c = AutopilotClient(AutopilotLinkConfig())
+    c.on_message(from_vehicle(mav.MAVLink_local_position_ned_message(50_000, 1.0, 2.0, 0.0, 0, 0, 0)), 1.0)
+    assert c.pose() is None  # attitude still missing
+    c.on_message(from_vehicle(mav.MAVLink_attitude_message(50_010, 0, 0, 0.3, 0, 0, 0)), 1.0)
+    p = c.pose()
+    assert np.allclose(p.pos_ned_m, [1.0, 2.0]) and math.isclose(p.heading_rad, 0.3, rel_tol=1e-6)
+    assert c.pose_age_s(1.5) == 0.5
+    c.on_message(from_vehicle(mav.MAVLink_local_position_ned_message(1_000, 0.0, 0.0, 0.0, 0, 0, 0)), 2.0)
+    assert c.counters["reboots"] == 1 and c.pose() is None
+
+
+def test_engage_requests():
+    c = AutopilotClient(AutopilotLinkConfig())
+    c.on_message(heartbeat(armed=False, mode=0), 0.0)
+    reqs = [(m.command, m.param1, m.param2) for m in c.engage_requests()]
+    assert reqs == [(mav.MAV_CMD_DO_SET_MODE, 1, 15)]  # the guided mode first, never the arm with it
+    c.on_message(heartbeat(armed=True, mode=0), 0.5)  # armed by someone else in MANUAL: still the mode only
+    assert [m.command for m in c.engage_requests()] == [mav.MAV_CMD_DO_SET_MODE]
+    c.on_message(heartbeat(armed=False, mode=15), 0.8)  # the HEARTBEAT shows GUIDED: now the arm
+    assert [(m.command, m.param1) for m in c.engage_requests()] == [(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1)]
+    c.on_message(heartbeat(armed=True, mode=15), 1.0)
+    assert c.engage_requests() == []
+
+
+def test_param_reads_until_answered_or_timed_out():
+    c = AutopilotClient(AutopilotLinkConfig())
+    c.on_message(heartbeat(armed=False, mode=0), 0.0)
+    c.request_params(("SERVO1_FUNCTION", "SERVO3_FUNCTION"))
+    assert not c.params_done(0.0)
+    names = [m.param_id for m in c.poll(0.0) if m.get_type() == "PARAM_REQUEST_READ"]
+    assert sorted(n if isinstance(n, str) else n.decode() for n in names) == ["SERVO1_FUNCTION", "SERVO3_FUNCTION"]
+    assert not [m for m in c.poll(0.5) if m.get_type() == "PARAM_REQUEST_READ"]  # not before the retry period
+    c.on_message(from_vehicle(mav.MAVLink_param_value_message(b"SERVO1_FUNCTION", 26.0, mav.MAV_PARAM_TYPE_INT16, 40, 3)), 1.0)
+    assert c.view.params == {"SERVO1_FUNCTION": 26.0}
+    c.on_message(heartbeat(armed=False, mode=0), 2.0)
+    again = [m.param_id for m in c.poll(2.0) if m.get_type() == "PARAM_REQUEST_READ"]
+    assert [n if isinstance(n, str) else n.decode() for n in again] == ["SERVO3_FUNCTION"]
+    assert not c.params_done(9.9) and c.params_done(10.0)  # SERVO3 never answered: timed out

@@ -1,0 +1,82 @@
+"""The daemon's real-time loop under a simulated clock: deadlines, MAVLink drains, fusing on arrival."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from rmpf_link.codec.wire import TargetSample, encode_sample
+from rmpf_link.config import config_from_dict
+from rmpf_link.daemon.clock import SimClock
+from rmpf_link.guidance.engine import DaemonEngine
+from rmpf_link.daemon.loop import MAX_WAIT_S, GuidanceLoop
+from rmpf_link.links.mavlink_transport import loopback_pair
+from rmpf_link.links.target_sub import TargetDatum
+
+
+def make_loop(rate_hz: float):
+    cfg = config_from_dict({"daemon": {"rate_hz": rate_hz}})
+    clock = SimClock()
+    companion, autopilot = loopback_pair()
+    waits: list[float] = []
+
+    def wait(dt_s: float) -> None:
+        waits.append(dt_s)
+        clock.advance(dt_s)
+
+    loop = GuidanceLoop(DaemonEngine(cfg), companion, clock, wait=wait)
+    return loop, clock, autopilot, waits
+
+
+@pytest.mark.parametrize("rate_hz, drains_per_period", [(10.0, 2), (50.0, 1)])
+def test_ticks_on_absolute_deadlines_and_drains_mavlink_at_least_every_max_wait(rate_hz, drains_per_period):
+    loop, clock, autopilot, waits = make_loop(rate_hz)
+    drains: list[float] = []
+    inner = loop.pump
+
+    def pump() -> None:
+        drains.append(clock.monotonic())
+        inner()
+
+    loop.pump = pump  # type: ignore[method-assign]
+    period = 1.0 / rate_hz
+    loop.run_until(lambda: loop.stats.ticks >= 1 + round(1.0 / period))
+    assert loop.stats.ticks == 1 + round(1.0 / period) and loop.stats.overruns == 0
+    assert max(abs(e) for e in loop.stats.lateness_s) < 1e-9  # the simulated clock sleeps to the deadline
+    assert max(waits) <= MAX_WAIT_S + 1e-12
+    assert len(drains) == 1 + drains_per_period * round(1.0 / period)  # the tick's own drain + those between deadlines
+    assert max(b - a for a, b in zip(drains, drains[1:])) <= MAX_WAIT_S + 1e-9
+
+
+def test_mavlink_is_absorbed_at_the_drain_and_logged_raw():
+    loop, clock, autopilot, _ = make_loop(10.0)
+    logged: list[bytes] = []
+
+    class Log:
+        def write_tick(self, record, now_s): ...
+
+        def write_event(self, text, now_s): ...
+
+        def log_mavlink(self, raw, t_unix_s):
+            logged.append(raw)
+
+    loop.log = Log()
+    raw = autopilot.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 15, 4, 3))
+    clock.advance(0.25)
+    loop.pump()
+    assert loop.engine.client.view.heartbeat_at_s == 0.25 and logged == [raw]
+
+
+def test_a_target_datum_is_fused_on_the_thread_that_received_it_before_any_tick():
+    loop, clock, _, _ = make_loop(10.0)
+    clock.advance(5.0)
+    payload = encode_sample(TargetSample(1, clock.wall() - 0.01, "ned", (10.0, 20.0, 0.0), 0.5))
+    receiver = threading.Thread(target=loop.on_target_datum, args=(TargetDatum(clock.monotonic(), "zenoh", wire=payload),))
+    receiver.start()
+    receiver.join()
+    g = loop.engine.guidance
+    assert g.intake.accepted == 1 and g.estimator.counters["fused"] == 1 and loop.stats.ticks == 0
+    est = g.estimator.estimate(clock.monotonic())
+    assert est.status == "tracking" and est.pos_ned_m[:2].tolist() == [10.0, 20.0]

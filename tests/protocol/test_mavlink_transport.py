@@ -1,0 +1,74 @@
+"""The daemon's MAVLink transport over real loopback sockets (ports bound at run time): UDP and TCP."""
+
+from __future__ import annotations
+
+import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from rmpf_link.links.mavlink_transport import PymavlinkTransport
+from rmpf_link.links.ports import free_port, free_tcp_port
+from tests.helpers.procs import wait_for
+
+N = 300
+
+
+def _attitude(i: int) -> mav.MAVLink_attitude_message:
+    return mav.MAVLink_attitude_message(i, 0.01 * i, -0.02 * i, 0.5, 0.0, 0.0, 0.1)
+
+
+def _receive_all(rx: PymavlinkTransport, n: int) -> list[tuple[mav.MAVLink_message, bytes]]:
+    got: list[tuple[mav.MAVLink_message, bytes]] = []
+
+    def enough() -> bool:
+        got.extend(rx.recv())
+        return len(got) >= n
+
+    wait_for(enough, 4.0, poll_s=0.01)
+    return got
+
+
+@pytest.mark.parametrize("kind", ["udp", "tcp"])
+def test_every_frame_arrives_once_in_order_with_its_raw_bytes(kind):
+    if kind == "udp":
+        port = free_port()
+        rx = PymavlinkTransport(f"udpin:127.0.0.1:{port}", 1, 191)
+        tx = PymavlinkTransport(f"udpout:127.0.0.1:{port}", 1, 1)
+    else:
+        port = free_tcp_port()
+        rx = PymavlinkTransport(f"tcpin:127.0.0.1:{port}", 1, 191)
+        tx = PymavlinkTransport(f"tcp:127.0.0.1:{port}", 1, 1)
+    try:
+        sent, got = [], []
+        for i in range(N):
+            sent.append(tx.send(_attitude(i)))
+            if kind == "udp":
+                got.extend(rx.recv())  # read as we go: a datagram socket's buffer is small
+        got.extend(_receive_all(rx, N - len(got)))
+        assert [m.time_boot_ms for m, _ in got] == list(range(N))
+        assert [raw for _, raw in got] == sent  # TCP splits and joins frames: the parser reassembles them
+        assert rx.rejected == 0
+        # the reply reaches the sender (udpin learned its peer from what it read)
+        rx.send(mav.MAVLink_heartbeat_message(18, 8, 0, 0, 4, 3))
+        back = _receive_all(tx, 1)
+        assert [m.get_type() for m, _ in back] == ["HEARTBEAT"]
+    finally:
+        tx.close()
+        rx.close()
+
+
+def test_frames_failing_the_signature_are_counted_not_returned():
+    port = free_port()
+    key, wrong = b"k" * 32, b"w" * 32
+    rx = PymavlinkTransport(f"udpin:127.0.0.1:{port}", 1, 191, signing_key=key, signing_unix_s=1.8e9)
+    good = PymavlinkTransport(f"udpout:127.0.0.1:{port}", 1, 1, signing_key=key, signing_unix_s=1.8e9)
+    bad = PymavlinkTransport(f"udpout:127.0.0.1:{port}", 1, 1, signing_key=wrong, signing_unix_s=1.8e9 + 1)
+    try:
+        for i in range(5):
+            bad.send(_attitude(100 + i))
+            good.send(_attitude(i))
+        got = _receive_all(rx, 5)
+        assert [m.time_boot_ms for m, _ in got] == list(range(5))
+        assert rx.rejected == 5
+    finally:
+        for t in (rx, good, bad):
+            t.close()
