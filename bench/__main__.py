@@ -2,7 +2,17 @@
 
 The JSON has every figure of issue 6 at the top level (numbers), the goals and whether each
 is met under ``goals``, ratios to the baselines taken in the same run under ``ratios``, the
-machine under ``meta``, and each family's detail under its own keys. ``--quick`` runs every
+machine under ``meta``, and each family's detail under its own keys.
+
+Floors (issue 12): each latency / jitter goal is also reported as a ratio to a floor measured
+in the same run, the same statistic of a bare stand-in with none of our code in it
+(:data:`FLOORS`): a bare numpy call for the control step, a bare 50 Hz sleep-loop process for
+the loop jitter, Zenoh one-way latency between two processes for e2e, as many bare 10 Hz
+sleep-loop processes as followers for the fleet. The floors are top-level numbers
+(``floor_...``; how each was taken: ``..._floor_detail``), the ratios are under ``ratios`` (``..._over_floor``) and in each goal's entry
+(``floor``, ``floor_value``, ``over_floor``). A busy machine raises figure and floor together,
+so a figure that moves while its ratio does not is noise, not a regression. The throughput
+goals (lockstep, Monte Carlo) compare with their same-run baselines under ``ratios``. ``--quick`` runs every
 figure in reduced form (shorter windows, fewer runs and followers; under a minute) for CI's
 smoke test. Exit code 1 if a family failed (its error is in ``errors``), else 0.
 """
@@ -62,6 +72,21 @@ UNITS = {
     "baseline_zenoh_rtt_us_p50": "us", "baseline_pymavlink_pack_us": "us", "baseline_pymavlink_parse_us": "us",
     "baseline_numpy_call_us": "us",
 }  # fmt: skip
+
+# timing goal -> (its floor's key, the ratio's key); the floor is the same statistic of a bare
+# stand-in measured in the same run (see the module docstring)
+FLOORS: dict[str, tuple[str, str]] = {
+    "control_step_us_p50": ("baseline_numpy_call_us", "control_step_p50_over_floor"),
+    "loop_jitter_ms_p99_50hz": ("floor_sleep_loop_50hz_period_error_ms_p99", "jitter_50hz_p99_over_floor"),
+    "e2e_latency_ms_p99": ("floor_zenoh_one_way_ms_p99", "e2e_p99_over_floor"),
+    "fleet_20_loop_jitter_ms_p99": ("floor_fleet_20_sleep_loops_10hz_period_error_ms_p99", "fleet_20_jitter_p99_over_floor"),
+}
+FLOOR_KEYS = tuple(f for f, _ in FLOORS.values() if f not in REQUIRED_KEYS)
+FLOOR_RATIO_KEYS = tuple(r for _, r in FLOORS.values())
+UNITS.update({
+    "floor_sleep_loop_50hz_period_error_ms_p99": "ms", "floor_zenoh_one_way_ms_p99": "ms",
+    "floor_fleet_20_sleep_loops_10hz_period_error_ms_p99": "ms",
+})  # fmt: skip
 
 PACKAGES = ("rmpf-link", "numpy", "scipy", "filterpy", "pymavlink", "eclipse-zenoh", "PyYAML", "orjson")
 FAMILIES = ("micro", "zenoh", "simspeed", "daemon", "fleet")
@@ -131,6 +156,8 @@ def ratios(out: dict[str, Any]) -> dict[str, Any]:
     r["fleet_cpu_per_daemon_over_single_daemon"] = _ratio(g("fleet_20_cpu_percent_per_daemon"), cpu)
     single_j = out.get("daemon_10hz_detail", {}).get("jitter", {}).get("abs_period_error_ms", {}).get("p99")
     r["fleet_jitter_p99_over_single_daemon_10hz_p99"] = _ratio(g("fleet_20_loop_jitter_ms_p99"), single_j)
+    for key, (floor, name) in FLOORS.items():
+        r[name] = _ratio(g(key), g(floor))
     return r
 
 
@@ -140,12 +167,15 @@ def goals(out: dict[str, Any]) -> dict[str, Any]:
         v = out.get(key)
         ok = None if v is None or not math.isfinite(v) else (v <= bound if op == "<=" else v >= bound)
         res[key] = {"goal": f"{op} {bound:g}", "value": v, "met": ok}
+        if key in FLOORS:
+            floor, _ = FLOORS[key]
+            res[key].update(floor=floor, floor_value=out.get(floor), over_floor=_ratio(v, out.get(floor)))
     return res
 
 
 def table(out: dict[str, Any]) -> str:
     lines = [f"{'figure':34s} {'value':>11s} {'unit':7s} {'goal':>9s}  met"]
-    for key in REQUIRED_KEYS:
+    for key in REQUIRED_KEYS + FLOOR_KEYS:
         v = out.get(key)
         goal = GOALS.get(key)
         met = out["goals"].get(key, {}).get("met") if goal else None
@@ -155,7 +185,11 @@ def table(out: dict[str, Any]) -> str:
         )
     lines.append("ratios to baselines (same run):")
     for k, v in out["ratios"].items():
-        lines.append(f"  {k:56s} {v}")
+        if k not in FLOOR_RATIO_KEYS:
+            lines.append(f"  {k:56s} {v}")
+    lines.append("timing goals over their floors (same run; a busy machine raises both):")
+    for key, (floor, name) in FLOORS.items():
+        lines.append(f"  {name:34s} {out['ratios'].get(name)!s:>8s}   ({key} / {floor})")
     return "\n".join(lines)
 
 
@@ -217,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     out["goals"] = goals(out)
     out["ratios"] = ratios(out)
     out["errors"] = errors
-    top = {k: out[k] for k in REQUIRED_KEYS if k in out}
+    top = {k: out[k] for k in REQUIRED_KEYS + FLOOR_KEYS if k in out}
     ordered = {"meta": out["meta"], **top, "goals": out["goals"], "ratios": out["ratios"], "errors": errors}
     ordered.update({k: v for k, v in out.items() if k not in ordered})
     print(table(out))

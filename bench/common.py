@@ -295,3 +295,60 @@ def engaged(flight_log: Path) -> bool:
 
 def loadavg() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()]
+
+
+# ----------------------------------------------------------------------------- floors
+
+
+def abs_period_errors_s(t: Sequence[float] | np.ndarray, period_s: float) -> np.ndarray:
+    """|t[k+1] - t[k] - period| of consecutive tick times (the statistic of every loop-jitter figure)."""
+    a = np.asarray(t, dtype=float)
+    return np.abs(np.diff(a) - period_s) if a.size > 1 else np.empty(0)
+
+
+def sleep_loops(work: Path, n: int, rate_hz: float, window_s: float, warm_s: float = 0.5) -> dict[str, Any]:
+    """The floor of loop jitter: ``n`` bare sleep-loop processes (:mod:`bench.sleeploop`) ticking together.
+
+    All loops share one start instant (far enough ahead for ``n`` interpreters to start) and
+    tick for ``warm_s + window_s``; the first ``warm_s`` is dropped. Returns the pooled and
+    per-loop |period error| (ms) and how late each process's first deadline was.
+    """
+    start_at = time.monotonic() + 0.5 + 0.1 * n
+    outs = [work / f"sleeploop{i}.json" for i in range(n)]
+    procs: list[subprocess.Popen[bytes]] = []
+    try:
+        for out in outs:
+            argv = [PYTHON, "-m", "bench.sleeploop", "--rate", str(rate_hz), "--duration", str(warm_s + window_s),
+                    "--start-at", repr(start_at), "--out", str(out)]  # fmt: skip
+            procs.append(subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE))
+        deadline_s = start_at + warm_s + window_s + 30.0
+        for p in procs:
+            _, err = p.communicate(timeout=max(1.0, deadline_s - time.monotonic()))
+            if p.returncode != 0:
+                raise RuntimeError(f"bench.sleeploop exited {p.returncode}: {err.decode(errors='replace')[-400:]}")
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(5.0)
+    period = 1.0 / rate_hz
+    skip = int(round(warm_s * rate_hz))
+    pooled: list[float] = []
+    per_loop_p99: list[float | None] = []
+    first_late_ms: list[float] = []
+    for out in outs:
+        ticks = json.loads(out.read_text())
+        first_late_ms.append(round((ticks[0] - start_at) * 1e3, 3))
+        err = abs_period_errors_s(ticks[skip:], period)
+        pooled.extend(err.tolist())
+        per_loop_p99.append(summary(err, 1e3).get("p99"))
+    return {
+        "loops": n,
+        "rate_hz": rate_hz,
+        "window_s": window_s,
+        "warm_s": warm_s,
+        "abs_period_error_ms": summary(pooled, 1e3),
+        "per_loop_p99_abs_period_error_ms": per_loop_p99,
+        "first_deadline_late_ms": first_late_ms,
+        "what": "bench.sleeploop processes: absolute deadlines start + k / rate, time.sleep to each, no work",
+    }

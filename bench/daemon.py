@@ -18,6 +18,10 @@ window starts once the flight log shows ENGAGED (setpoints streaming).
   (``bench.peers publish``, 20 Hz) reads ``time.monotonic()`` just before each ``put``. Both
   clocks are the system-wide CLOCK_MONOTONIC. The Zenoh callback's arrival stamp splits the
   figure into transport and in-daemon parts.
+* Floors, measured in the same run right after their figures (``--quick``: beside them), so a
+  busy machine shows in the floor as well as in the figure: a bare 50 Hz sleep loop process (:func:`bench.common.sleep_loops`, the
+  same |period error| statistic) for the 50 Hz jitter, and the Zenoh one-way latency between
+  the e2e publisher and a bare subscriber (:func:`bench.zenoh_rtt.one_way`) for the e2e figure.
 """
 
 from __future__ import annotations
@@ -40,12 +44,14 @@ from bench.common import (
     free_port,
     machine_busy_s,
     measure_window,
+    sleep_loops,
     stop_all,
     summary,
     tick_records,
     wait_until,
     write_yaml,
 )
+from bench.zenoh_rtt import one_way
 
 BASE_CONFIG: dict[str, Any] = {
     "vehicle_sim": {
@@ -260,25 +266,39 @@ def _back_to_back(cfg: Any, calls: list[tuple[bytes, float, float]]) -> dict[str
 
 
 def run(quick: bool) -> Figures:
-    """Full: the 10 Hz and 50 Hz rigs one after the other; quick: both at once (only completeness matters)."""
+    """Full: the 10 Hz and 50 Hz rigs, the e2e harness and the floors one after the other; quick: at once where they can."""
     window = 3.0 if quick else 30.0
-    with tempfile.TemporaryDirectory(prefix="bench-daemon10-") as d10, tempfile.TemporaryDirectory(prefix="bench-daemon50-") as d50:
-        if quick:
-            with ThreadPoolExecutor(max_workers=2) as pool:
+    e2e_window = 3.0 if quick else 30.0
+    with (
+        tempfile.TemporaryDirectory(prefix="bench-daemon10-") as d10,
+        tempfile.TemporaryDirectory(prefix="bench-daemon50-") as d50,
+        tempfile.TemporaryDirectory(prefix="bench-floors-") as df,
+    ):
+        if quick:  # everything side by side, floors included (quick checks completeness, not timing)
+            with ThreadPoolExecutor(max_workers=4) as pool:
                 f10 = pool.submit(cpu_rss, Path(d10), window, 10.0)
                 f50 = pool.submit(cpu_rss, Path(d50), window, 50.0)
+                f_loop = pool.submit(sleep_loops, Path(df), 1, 50.0, window)
+                f_zenoh = pool.submit(one_way, Path(df), e2e_window - 1.0)  # e2e counts after 1 s of warm-up too
                 r10, r50 = f10.result(), f50.result()
-        else:
+                loop_floor, zenoh_floor = f_loop.result(), f_zenoh.result()
+            with tempfile.TemporaryDirectory(prefix="bench-e2e-") as de:
+                lat = e2e(Path(de), e2e_window)
+        else:  # one after the other, each floor right after its figure
             r10 = cpu_rss(Path(d10), window, 10.0)
             r50 = cpu_rss(Path(d50), window, 50.0)
-    with tempfile.TemporaryDirectory(prefix="bench-e2e-") as de:
-        lat = e2e(Path(de), 3.0 if quick else 30.0)
+            loop_floor = sleep_loops(Path(df), 1, 50.0, window)
+            with tempfile.TemporaryDirectory(prefix="bench-e2e-") as de:
+                lat = e2e(Path(de), e2e_window)
+            zenoh_floor = one_way(Path(df), e2e_window - 1.0)
     fig = Figures()
     fig.top = {
         "daemon_cpu_percent_10hz": r10["usage"]["daemon"]["cpu_percent"],
         "daemon_rss_mb": r10["usage"]["daemon"]["rss_mb"],
         "loop_jitter_ms_p99_50hz": r50["jitter"].get("abs_period_error_ms", {}).get("p99", float("nan")),
         "e2e_latency_ms_p99": lat["publish_to_absorbed_ms"].get("p99", float("nan")),
+        "floor_sleep_loop_50hz_period_error_ms_p99": loop_floor["abs_period_error_ms"].get("p99", float("nan")),
+        "floor_zenoh_one_way_ms_p99": zenoh_floor["publish_to_callback_ms"].get("p99", float("nan")),
     }
     fig.detail = {
         "daemon_10hz_detail": r10,
@@ -286,5 +306,7 @@ def run(quick: bool) -> Figures:
         "loop_jitter_source": "daemon flight log tick times (time.monotonic at tick start), ENGAGED ticks in the window",
         "rigs_concurrent": quick,
         "e2e_latency_detail": lat,
+        "sleep_loop_50hz_floor_detail": loop_floor,
+        "zenoh_one_way_floor_detail": zenoh_floor,
     }
     return fig

@@ -7,7 +7,10 @@ each on its own MAVLink port with its vehicle's system id and path phase 2 pi i 
 ``bench.fleet_host`` process hosting the N vehicles (default telemetry rates). The window
 starts when every flight log shows ENGAGED. Jitter: the period error of every daemon's
 ENGAGED ticks in the window (flight-log tick times), pooled; CPU: per daemon from
-``/proc/PID/stat`` over the window, from outside.
+``/proc/PID/stat`` over the window, from outside. Floor, measured right after in the same
+run: as many bare 10 Hz sleep-loop processes as followers (:func:`bench.common.sleep_loops`),
+ticking together over a window as long, their |period error| pooled the same way
+(``--quick``: beside the fleet's start-up).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import json
 import math
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +34,7 @@ from bench.common import (
     free_port,
     free_ports,
     measure_window,
+    sleep_loops,
     stop_all,
     summary,
     tick_records,
@@ -146,12 +151,21 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
 
 
 def run(quick: bool) -> Figures:
-    with tempfile.TemporaryDirectory(prefix="bench-fleet-") as d:
-        res = measure(Path(d), 4 if quick else 20, 3.0 if quick else 30.0)
+    n, window = (4, 3.0) if quick else (20, 30.0)
+    with tempfile.TemporaryDirectory(prefix="bench-fleet-") as d, tempfile.TemporaryDirectory(prefix="bench-fleet-floor-") as df:
+        if quick:  # the floor beside the fleet's start-up (quick checks completeness, not timing)
+            with ThreadPoolExecutor(max_workers=1) as pool:
+                f_floor = pool.submit(sleep_loops, Path(df), n, 10.0, window)
+                res = measure(Path(d), n, window)
+                floor = f_floor.result()
+        else:  # right after the fleet's window
+            res = measure(Path(d), n, window)
+            floor = sleep_loops(Path(df), n, 10.0, window)
     return Figures(
         {
             "fleet_20_loop_jitter_ms_p99": res["pooled_abs_period_error_ms"].get("p99", float("nan")),
             "fleet_20_cpu_percent_per_daemon": res["daemon_cpu_percent"]["mean"],
+            "floor_fleet_20_sleep_loops_10hz_period_error_ms_p99": floor["abs_period_error_ms"].get("p99", float("nan")),
         },
-        {"fleet_detail": res},
+        {"fleet_detail": res, "fleet_sleep_loops_floor_detail": floor},
     )

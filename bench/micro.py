@@ -21,7 +21,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
 from bench.common import Figures, summary, time_batch_us, time_calls_us  # noqa: E402
 from rmpf_link.config import Config, EstimatorConfig  # noqa: E402
-from rmpf_link.control.params import LawParams# noqa: E402
+from rmpf_link.control.params import LawParams  # noqa: E402
 from rmpf_link.control.step import MPFController
 from rmpf_link.model.poses import TargetState, VehiclePose
 from rmpf_link.estimation import make_estimator  # noqa: E402

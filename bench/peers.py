@@ -22,8 +22,8 @@ import zenoh
 
 from rmpf_link.codec.wire import TargetSample, encode_sample
 from rmpf_link.links import zenoh_config
-from rmpf_link.links.target_sub import DEFAULT_KEY_EXPR
-from sim.trajectories import ExactLoiter
+from rmpf_link.links.base import DEFAULT_KEY_EXPR
+from sim.trajectories.closed_form import ExactLoiter
 
 PING_KEY, PONG_KEY = "bench/ping", "bench/pong"
 

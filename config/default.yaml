@@ -1,8 +1,8 @@
-# rmpf_link default configuration: the paper's values (Reis et al., Sec. IV; REFERENCE section 5).
+# rmpf_link default configuration: the paper's values (Reis et al., Sec. IV; the scenario of Sec. IV-D, docs/paper.md).
 # Valid for every command (rmpf-link run/demo/check-config, rmpf-sim vehicle/target/experiment).
 # Units are in the key names; frames are local NED (x north, y east, z down), headings from north, clockwise.
 # Every key is optional in your own files: missing keys take these values. The schema with the meaning
-# of every key is rmpf_link/config/schema.py; `rmpf-link check-config FILE` validates a file.
+# of every key is rmpf_link/config/schema.py and rmpf_link/config/sim.py (docs/configuration.md); `rmpf-link check-config FILE` validates a file.
 controller:
   law: fosm_do
   k_p: [0.2, 0.2]

@@ -2,11 +2,12 @@
 
 :func:`run_vectorised` steps N runs of :func:`sim.scenario.run` together, each operation a
 numpy call on arrays of N (one per run): the same target, the same measurement noise draws
-(per seed, in the same order), the paper's Kalman filter, the law of
-:func:`rmpf_link.control.planar.planar_step` and the plant's RK4 of
-:func:`sim.plants.planar_rk4`, written out with the same formulas and the same association
-of every product, so the numbers equal the scalar runs' to rounding (a few ulps per step;
-tests/test_batch.py checks 1e-9 on the scored figures). The covariance and the gain of the
+(per seed, in the same order), the paper's Kalman filter, the law and the plant's RK4 of
+:func:`sim.plants.planar_rk4`. The law is not a copy: it is the daemon's own kernel
+:func:`rmpf_link.control.planar.planar_step` run over :data:`NUMPY_OPS` (its operations
+elementwise). The filter and the RK4 are written out with the same formulas and the same
+association of every product, so the numbers equal the scalar runs' to rounding (a few ulps
+per step; tests/unit/test_batch.py checks 1e-9 on the scored figures). The covariance and the gain of the
 paper filter do not depend on the measurements, and with no loss every run fuses at the same
 times, so one covariance and gain (computed by the filter's own code) serve all runs and only
 the states are batched.
@@ -29,13 +30,13 @@ import numpy as np
 
 from rmpf_link.config import Config, EstimatorConfig
 from rmpf_link.control.params import LawParams
+from rmpf_link.control.planar import FastState, Ops, path_evaluator, planar_law, planar_step
 from rmpf_link.estimation.base import kf_update_leading
 from rmpf_link.estimation.paper_kf import PaperCVModel
-from rmpf_link.model.observers import discrete_gains
 from rmpf_link.model.paths import Circle
 from sim import scenario
 from sim.scenario import RunResult, Scenario
-from sim.trajectories import ExactLoiter
+from sim.trajectories.closed_form import ExactLoiter
 
 TWO_PI = 2.0 * math.pi
 PATH_RADIUS_M = 20.0  # the scenario's path (sim.scenario: Circle(20.0))
@@ -48,7 +49,11 @@ def vectorisable(estimator: str, sc: Scenario) -> bool:
 
 
 def wrap(a: np.ndarray) -> np.ndarray:
-    """:func:`rmpf_link.model.geometry.wrap_angle_rad` elementwise: [-pi, pi)."""
+    """:func:`rmpf_link.model.geometry.wrap_angle_rad` elementwise, the same expression: [-pi, pi).
+
+    The one angle wrap of the batched path (the law's, through :data:`NUMPY_OPS`, and the
+    filter's); tests/unit/test_batch.py checks it equals the scalar function bit for bit.
+    """
     return (a + math.pi) % TWO_PI - math.pi
 
 
@@ -61,87 +66,36 @@ def _law_params(law: str, sc: Scenario) -> LawParams:
     return LawParams.from_config(replace(Config().controller, law=law, rho_m_s=sc.rho_m_s))
 
 
+def _saturate(a: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``planar._saturate`` elementwise: NaN counts as 0, then ``minimum(maximum(a, lo), hi)``."""
+    return np.minimum(np.maximum(np.nan_to_num(a, nan=0.0, posinf=np.inf, neginf=-np.inf), lo), hi)
+
+
+def _remainder(a: np.ndarray, p: float) -> np.ndarray:
+    """``math.remainder(a, p)`` elementwise for ``p`` = 2 pi (see :func:`ieee_remainder_2pi`)."""
+    assert p == TWO_PI
+    return ieee_remainder_2pi(a)
+
+
+NUMPY_OPS = Ops(
+    cos=np.cos, sin=np.sin, atan2=np.arctan2, tanh=np.tanh, sqrt=np.sqrt, minimum=np.minimum, maximum=np.maximum,
+    remainder=_remainder, wrap=wrap, saturate=_saturate,
+)  # fmt: skip
+"""The kernel's operations elementwise (:class:`rmpf_link.control.planar.Ops`): one array entry per run."""
+
+
 class _BatchLaw:
-    """:func:`rmpf_link.control.planar.planar_step` on arrays of runs (Circle path, fixed dt after the first tick)."""
+    """:func:`rmpf_link.control.planar.planar_step` over :data:`NUMPY_OPS` (Circle path, fixed dt after the first tick)."""
 
     def __init__(self, params: LawParams, path: Circle, n: int) -> None:
-        if params.n != 2:
-            raise ValueError("planar only")
-        self.p = params
-        self.use_do = params.law == "fosm_do"
-        self.rho = float(params.rho_effective)
-        self.r_m, self.phase = path.radius_m, path.phase_rad
-        self.sense = -1.0 if path.direction == "ccw" else 1.0
-        self.gamma = np.zeros(n)
-        self.started = False
-        self.has_last = False
-        z = np.zeros(n)
-        self.pn, self.pe, self.ph, self.dn, self.de, self.dw = z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
-        self.u0, self.u1, self.last_c, self.last_s = z.copy(), z.copy(), z.copy(), z.copy()
+        self.law = planar_law(params)  # ValueError unless planar
+        self.path = path_evaluator(path, NUMPY_OPS)
+        self.state = FastState(np.zeros(n))
 
     def step(self, x, y, c, s, tn, te, tc, ts, tvn, tve, tw, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One tick for every run: returns (u0, u1, gamma at this tick)."""
-        p = self.p
-        if self.use_do:
-            heading = np.arctan2(s, c)
-            if not self.started:
-                self.started = True
-                self.pn, self.pe, self.ph = x.copy(), y.copy(), heading
-                self.dn, self.de, self.dw = np.zeros_like(x), np.zeros_like(x), np.zeros_like(x)
-            elif self.has_last and dt > 0.0:
-                psi0 = np.arctan2(self.last_s, self.last_c)
-                psi_mid = psi0 + 0.5 * ieee_remainder_2pi(heading - psi0)
-                vn, ve = self.u0 * np.cos(psi_mid), self.u0 * np.sin(psi_mid)
-                l1, l2 = discrete_gains(p.observer_translational[0], p.observer_translational[1], dt)
-                pred_n, pred_e = self.pn + (vn + self.dn) * dt, self.pe + (ve + self.de) * dt
-                rn, re = x - pred_n, y - pred_e
-                self.pn, self.pe = pred_n + l1 * rn, pred_e + l1 * re
-                self.dn, self.de = self.dn + l2 * rn, self.de + l2 * re
-                l1, l2 = discrete_gains(p.observer_rotational[0], p.observer_rotational[1], dt)
-                pred = self.ph + (self.u1 + self.dw) * dt
-                r = wrap(heading - pred)
-                self.ph, self.dw = wrap(pred + l1 * r), self.dw + l2 * r
-        gamma = self.gamma
-        a = self.phase + gamma / self.r_m
-        ca, sa = np.cos(a), np.sin(a)
-        px, py, tx, ty = self.r_m * ca, (self.sense * self.r_m) * sa, -sa, self.sense * ca
-        p_d_n = tn + (tc * px + -ts * py)
-        p_d_e = te + (ts * px + tc * py)
-        e1, e2 = float(p.epsilon_m[0]), float(p.epsilon_m[1])
-        diff_n = (x + (c * e1 + -s * e2)) - p_d_n
-        diff_e = (y + (s * e1 + c * e2)) - p_d_e
-        ex, ey = c * diff_n + s * diff_e, -s * diff_n + c * diff_e
-        gn, ge = tc * tx + -ts * ty, ts * tx + tc * ty
-        eta = -(ex * (c * gn + s * ge) + ey * (-s * gn + c * ge))
-        if p.g_err == "sat":
-            g_err = -p.k_eta * np.minimum(np.maximum(eta, -1.0), 1.0)
-        else:
-            d = p.dead_zone_delta
-            g_err = -p.k_eta * p.gamma_dot_d_m_s * (np.tanh(eta + d) + np.tanh(eta - d))
-        gamma_dot = p.gamma_dot_d_m_s + g_err
-        e_norm = np.sqrt(ex * ex + ey * ey)
-        k = self.rho / np.maximum(e_norm, p.boundary_layer_m)
-        wx, wy = k * ex, k * ey
-        if self.use_do:
-            wx = wx + ((c * self.dn + s * self.de) + -e2 * self.dw)
-            wy = wy + ((-s * self.dn + c * self.de) + e1 * self.dw)
-        else:
-            wx, wy = wx + 0.0, wy + 0.0
-        in_x, in_y = -tw * py + tx * gamma_dot, tw * px + ty * gamma_dot
-        fn, fe = tvn + (tc * in_x + -ts * in_y), tve + (ts * in_x + tc * in_y)
-        ffx, ffy = c * fn + s * fe, -s * fn + c * fe
-        kp, pi = p.k_p, p.delta_pinv
-        bx = (-(kp[0, 0] * ex + kp[0, 1] * ey) + ffx) - wx
-        by = (-(kp[1, 0] * ex + kp[1, 1] * ey) + ffy) - wy
-        u0 = np.nan_to_num(pi[0, 0] * bx + pi[0, 1] * by, nan=0.0, posinf=np.inf, neginf=-np.inf)
-        u1 = np.nan_to_num(pi[1, 0] * bx + pi[1, 1] * by, nan=0.0, posinf=np.inf, neginf=-np.inf)
-        assert p.u_min is not None and p.u_max is not None
-        u0 = np.minimum(np.maximum(u0, p.u_min[0]), p.u_max[0])
-        u1 = np.minimum(np.maximum(u1, p.u_min[1]), p.u_max[1])
-        self.gamma = gamma + gamma_dot * dt if dt > 0.0 else gamma
-        self.has_last = True
-        self.u0, self.u1, self.last_c, self.last_s = u0, u1, c, s
-        return u0, u1, gamma
+        self.state, o = planar_step(self.law, self.path, self.state, x, y, c, s, tn, te, tc, ts, tvn, tve, tw, dt, NUMPY_OPS)
+        return o.speed_cmd_m_s, o.yaw_rate_cmd_rad_s, o.gamma
 
 
 def _rk4_unicycle(n, e, psi, v, r, vc, rc, dn: float, de: float, h: float, inv_tv: float, inv_tr: float):

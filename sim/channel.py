@@ -27,7 +27,7 @@ from typing import Generic, NamedTuple, Sequence, TypeVar
 
 import numpy as np
 
-from rmpf_link.config.schema import ChannelConfig
+from rmpf_link.config.sim import ChannelConfig
 
 P = TypeVar("P")
 

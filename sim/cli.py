@@ -10,8 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from rmpf_link.cli import dispatch as cliutil
-from rmpf_link.cli.dispatch import dispatch
+from rmpf_link.cli.dispatch import build_parser as build_subcommand_parser
+from rmpf_link.cli.dispatch import dispatch as dispatch_subcommand
 
 SUBCOMMANDS = {
     "vehicle": ("sim.vehicle_main", "SITL vehicle emulating an ArduPilot Rover/boat (or PX4) over MAVLink 2"),
@@ -21,11 +21,11 @@ SUBCOMMANDS = {
 
 
 def build_parser() -> argparse.ArgumentParser:
-    return cliutil.build_parser("rmpf-sim", __doc__.splitlines()[0], SUBCOMMANDS)
+    return build_subcommand_parser("rmpf-sim", __doc__.splitlines()[0], SUBCOMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:
-    return dispatch(build_parser(), argv)
+    return dispatch_subcommand(build_parser(), argv)
 
 
 if __name__ == "__main__":

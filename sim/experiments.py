@@ -2,11 +2,12 @@
 
 ``paper`` runs nominal MPF, RMPF-FOSM and RMPF-FOSM-DO, each with the paper's estimator and
 the improved one (the coordinated-turn EKF), over seeds 0..N-1, in the scenario of
-:mod:`sim.scenario`, and writes the JSON schema of REFERENCE section 5 plus Fig. 9-like
-plots. ``loss``, ``outage`` and ``current`` sweep link loss, a minutes-long outage and the
-current speed; ``start-bearing`` (:mod:`sim.start_bearing`) starts the default daemon from
-every bearing at two distances. Runs are spread over the machine's cores (processes; each run
-is independent and seeded, so results do not depend on the worker count).
+:mod:`sim.scenario`, and writes per configuration the mean RMS and maximum MPF error and the
+chattering of both commands (JSON) plus Fig. 9-like plots. ``loss``, ``outage`` and
+``current`` sweep link loss, a minutes-long outage and the current speed; ``start-bearing``
+(:mod:`sim.start_bearing`) starts the default daemon from every bearing at two distances.
+Runs are spread over the machine's cores (processes; each run is independent and seeded, so
+results do not depend on the worker count).
 """
 
 from __future__ import annotations

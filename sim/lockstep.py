@@ -2,12 +2,19 @@
 
 No sockets and no sleeps: the daemon's :class:`~rmpf_link.guidance.engine.DaemonEngine` talks to
 the :class:`~sim.vehicle.Vehicle` through an in-memory MAVLink 2 loopback (messages are packed
-and parsed for real, signing included), and receives the target simulator's wire bytes at
-their channel delivery times. Faults are switches on the world: ``target_link_up``,
+and parsed for real, signing included), and receives the target simulator's payloads at their
+channel delivery times through the receiving half of a target link
+(:class:`~rmpf_link.links.base.Receiver`), handing each datum to
+:meth:`~rmpf_link.guidance.engine.DaemonEngine.on_target_datum` as the daemon loop does. The
+payloads are wire samples (HMAC-tagged with ``target_key``), or, when ``target_link.uri`` is a
+``mavlink+udp://`` URI, MAVLink 2 frames of ``target_sim.mavlink_message`` (FOLLOW_TARGET or
+GLOBAL_POSITION_INT, signed with ``target_key`` and checked by the link, as ``rmpf-sim target``
+sends them). Faults are switches on the world: ``target_link_up``,
 ``autopilot_link_up``, ``deliver_to_daemon`` (a filter on the autopilot's messages: telemetry
 gaps, heartbeat loss), ``target_clock_skew_s`` (the target's UNIX clock minus the daemon's);
 a pilot is :meth:`World.pilot_set_mode` / :meth:`World.pilot_arm`; a third party on either
-MAVLink port is :meth:`World.inject_to_vehicle` / :meth:`World.inject_to_daemon`. With
+MAVLink port is :meth:`World.inject_to_vehicle` / :meth:`World.inject_to_daemon`, on the target
+link :meth:`World.inject_to_target_link`. With
 ``signing_key`` both MAVLink ends sign (MAVLink 2) and the vehicle requires signatures;
 ``wiretap`` (a list) records every raw frame on the link, as an eavesdropper would.
 
@@ -27,13 +34,14 @@ from typing import Any, Callable
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from rmpf_link.model import laws
-
+from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.config import Config
 from rmpf_link.daemon.clock import SimClock
 from rmpf_link.guidance.engine import DaemonEngine, TickOutput
-from rmpf_link.model.geometry import rot2
+from rmpf_link.links.base import Receiver
 from rmpf_link.links.mavlink_transport import LoopbackEnd
+from rmpf_link.model import laws
+from rmpf_link.model.geometry import rot2
 from sim.target import TargetSimulator, encoder_from_config
 from sim.vehicle import Vehicle
 
@@ -72,7 +80,11 @@ class World:
         self.clock = SimClock()
         self.signing_key = signing_key
         self.vehicle = Vehicle(cfg.vehicle_sim, t0_s=0.0, signing_required=True if signing_key is not None else None)
-        self.target = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, False, target_key))
+        mavlink_target = parse_target_uri(cfg.target_link.uri).is_mavlink
+        self.target = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, mavlink_target, target_key))
+        self.target_link = Receiver(
+            "loopback", mavlink=mavlink_target, key=target_key if mavlink_target else None, wall_clock=self.clock.wall
+        )
         self.engine = (
             engine_factory(cfg) if engine_factory else DaemonEngine(cfg, hmac_key=target_key, auto_engage=auto_engage)
         )
@@ -181,6 +193,17 @@ class World:
         self._wire["to_daemon"].append(bytes(raw))
         self._daemon_receives()
 
+    def inject_to_target_link(self, payload: bytes) -> None:
+        """A payload from a third party (a spoofer, a replay) arrives at the daemon's target link now."""
+        self._target_arrives(bytes(payload))
+
+    def _target_arrives(self, payload: bytes) -> None:
+        """Hand each datum of ``payload`` to the engine now; unlike a real link's, an exception ends the run."""
+        now = self.clock.now_s
+        for datum in self.target_link.datums(payload, now, "target"):
+            self.engine.on_target_datum(datum, now, self.clock.wall_offset_s)
+            self.target_link.counters.delivered += 1
+
     def _need_codec(self, what: str) -> None:
         if not self.codec:
             raise ValueError(f"{what} needs the MAVLink codec (World(codec=True))")
@@ -217,9 +240,8 @@ class World:
                 tr = r.truth
                 self.log.target_truth.append((tr.t_s, tr.pos_ned_m, tr.heading_rad))
         if self.target_link_up:
-            offset = self.clock.wall_offset_s
             for d in due:
-                self.engine.on_target_bytes(d.payload, t, offset)
+                self._target_arrives(d.payload)
         if t + 1e-9 >= self._next_tick_s:
             out = self.engine.tick(t)
             self.last_output = out

@@ -33,11 +33,7 @@ import random
 from dataclasses import dataclass
 from typing import NamedTuple
 
-TWO_PI = 2.0 * math.pi
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % TWO_PI - math.pi
+from rmpf_link.model.geometry import TWO_PI, wrap_angle_rad
 
 
 def clip(x: float, lo: float, hi: float) -> float:
@@ -171,7 +167,7 @@ def step_planar(p: PlanarParams, x: PlanarState, u: PlanarCommand, d: Disturbanc
         x[0], x[1], x[2], x[3], x[4], vc, rc, d[0], d[1], d[3], dt_s,
         1.0 / p.tau_speed_s, 1.0 / p.tau_yaw_rate_s, 1.0 / v_full if v_full > 0.0 else 0.0, p.authority_max,
     )  # fmt: skip
-    return PlanarState(n, e, _wrap(psi), v, r)
+    return PlanarState(n, e, wrap_angle_rad(psi), v, r)
 
 
 def planar_ground_velocity(x: PlanarState, d: Disturbance) -> tuple[float, float, float]:
@@ -247,7 +243,7 @@ def step_ned3d(p: Ned3dParams, x: Ned3dState, u: Ned3dCommand, d: Disturbance, d
         x.north_m + integral[0] + dt_s * d.current_n_m_s,
         x.east_m + integral[1] + dt_s * d.current_e_m_s,
         x.down_m + integral[2] + dt_s * d.current_d_m_s,
-        _wrap(x.heading_rad + integral[3] + dt_s * d.d_omega_rad_s),
+        wrap_angle_rad(x.heading_rad + integral[3] + dt_s * d.d_omega_rad_s),
         new_lag[0],
         new_lag[1],
         new_lag[2],

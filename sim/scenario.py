@@ -1,4 +1,4 @@
-"""The paper scenario (REFERENCE section 5) run in lockstep, in-process: pure simulation, no I/O.
+"""The paper's scenario (Sec. IV-D) run in lockstep, in-process: pure simulation, no I/O.
 
 Target exactly on a 60 m counter-clockwise loiter at 1 m/s, its pose measured at 1 Hz with
 noise (0.1 m^2, 1e-4 rad^2); the vehicle a unicycle with first-order inner loops (tau_v 1 s,
@@ -26,7 +26,7 @@ from rmpf_link.estimation.types import TargetMeasurement
 from rmpf_link.model.geometry import rot2
 from rmpf_link.model.paths import Circle
 from sim.plants import PlanarParams, PlanarState, planar_rk4
-from sim.trajectories import ExactLoiter
+from sim.trajectories.closed_form import ExactLoiter
 
 CONTROLLERS = ("nominal", "fosm", "fosm_do")
 ESTIMATORS = {"paper": "paper", "improved": "ct_ekf"}
@@ -170,6 +170,8 @@ def run(law: str, estimator: str, seed: int, sc: Scenario = Scenario()) -> RunRe
         n_, e_, psi, v, r = x
         for _ in range(sub):
             n_, e_, psi, v, r = planar_rk4(n_, e_, psi, v, r, vc, rc, dn, de, 0.0, h, inv_tv, inv_tr, 0.0)
+        # math.remainder, not wrap_angle_rad: it is exact, and sim/batch.py's ieee_remainder_2pi
+        # reproduces it bit for bit (the batched Monte Carlo equals this scalar run)
         x = PlanarState(n_, e_, math.remainder(psi, 2 * math.pi), v, r)
 
     start = int(round(sc.settle_s * sc.control_hz))

@@ -17,11 +17,12 @@ from typing import Callable, Literal
 import numpy as np
 
 from rmpf_link.codec.wire import TargetSample, encode_sample
-from rmpf_link.config.schema import TargetSimConfig
+from rmpf_link.config.sim import TargetSimConfig
 from rmpf_link.model.geodesy import GeoOrigin, ned_to_wgs84
 from rmpf_link.model.geometry import wrap_angle_rad
 from sim.channel import Channel, ChannelCounters, DeliveryQueue
-from sim.trajectories import Trajectory, TruthState, trajectory_from_config
+from sim.trajectories import trajectory_from_config
+from sim.trajectories.base import Trajectory, TruthState
 
 U32_MASK = 0xFFFFFFFF
 
@@ -89,7 +90,7 @@ def mavlink_encoder(
     ``est_capabilities`` say which); GLOBAL_POSITION_INT always carries a velocity (zero when
     not measured) and the heading in ``hdg``. With ``key`` frames are MAVLink 2 signed.
     """
-    from rmpf_link.links.publish import MavlinkTargetEncoder  # pymavlink only when MAVLink is used
+    from rmpf_link.mavlink.target_messages import MavlinkTargetEncoder  # pymavlink only when MAVLink is used
 
     frames = MavlinkTargetEncoder(system_id, component_id, key)
 

@@ -21,12 +21,12 @@ from typing import IO, Any
 
 from rmpf_link.codec.keys import KeyFileError, load_key_file
 from rmpf_link.config import ConfigError, load_config
-from rmpf_link.links.publish import TargetPublisher, open_publisher
-from rmpf_link.links.target_sub import LinkOpenError
+from rmpf_link.links.base import LinkOpenError, TargetPublisher
+from rmpf_link.links.factory import open_publisher
 from rmpf_link.codec.target_uri import TargetUri, TargetUriError, parse_target_uri
 from rmpf_link.daemon.stop_signals import StopSignals
 from sim.target import Outgoing, PublishRecord, TargetSimulator, encoder_from_config
-from sim.trajectories import TruthState
+from sim.trajectories.base import TruthState
 
 PROG = "rmpf-sim target"
 FLUSH_PERIOD_S = 0.5

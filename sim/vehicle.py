@@ -19,8 +19,12 @@ import math
 import random
 from typing import NamedTuple
 
-from rmpf_link.config.schema import VehicleSimConfig
-from sim.autopilot import Autopilot, Msg, NavState, make_autopilot
+from rmpf_link.config.sim import VehicleSimConfig
+from rmpf_link.model.geometry import wrap_angle_rad
+from sim.autopilot import make_autopilot
+from sim.autopilot.base import Autopilot
+from sim.autopilot.messages import Msg
+from sim.autopilot.state import NavState
 from sim.plants import (
     DisturbanceParams,
     DisturbanceProcess,
@@ -31,8 +35,6 @@ from sim.plants import (
     planar_rk4,
     step_ned3d,
 )
-
-TWO_PI = 2.0 * math.pi
 
 
 class TruthSample(NamedTuple):
@@ -141,7 +143,7 @@ class Vehicle:
                     clip(act.speed_m_s, vmin, vmax), clip(act.yaw_rate_rad_s, -rmax, rmax),
                     d[0], d[1], d[3], dt, self._inv_tau_v, self._inv_tau_r, self._inv_v_full, self._authority_max,
                 )  # fmt: skip
-                self._psi = (psi + math.pi) % TWO_PI - math.pi
+                self._psi = wrap_angle_rad(psi)
             else:
                 x = step_ned3d(
                     self._ned3d,
@@ -210,6 +212,6 @@ class Vehicle:
             dst.north_m += g(0.0, sp) if sp else 0.0
             dst.east_m += g(0.0, sp) if sp else 0.0
             dst.down_m += g(0.0, sp) if sp and not self.planar else 0.0
-            dst.heading_rad = (dst.heading_rad + (g(0.0, sh) if sh else 0.0) + math.pi) % TWO_PI - math.pi
+            dst.heading_rad = wrap_angle_rad(dst.heading_rad + (g(0.0, sh) if sh else 0.0))
             dst.vel_n_m_s += g(0.0, sv) if sv else 0.0
             dst.vel_e_m_s += g(0.0, sv) if sv else 0.0

@@ -1,6 +1,6 @@
-"""``rmpf-link plot LOGDIR --out DIR``: the paper's figures (Figs. 3-8) from a flight log, as PNG.
+"""The paper's figures (Figs. 3-8) from a flight log, as PNG; the drawing functions the experiments reuse.
 
-Figures written (each a PNG in ``--out``):
+Figures written by :func:`plot_log` (each a PNG in the output directory; ``rmpf-link plot``):
 - ``trajectories.png``: vehicle, target estimate, p_d (and the true target if a truth file is
   given), north up: east on x, north on y, equal aspect (Figs. 3, 5, 7);
 - ``error.png``: ‖e_v‖ against time, e_v of eq. (6) (Figs. 4, 6, 8, top); with truth, also the target
@@ -13,9 +13,8 @@ Figures written (each a PNG in ``--out``):
 - ``state.png``: the daemon's state (a step plot) and the target link's counters.
 
 Time plots shade the states in which the daemon does not stream (grey) and ``TARGET_LOST``
-(orange: streaming on the fallback). The truth file (``--truth FILE``, default ``LOGDIR/truth.jsonl``
-if present) holds JSON lines with ``"t"`` on the daemon's monotonic clock and the true target's
-``"pos_ned_m"`` (and optionally ``"heading_rad"``); it is skipped if absent or unreadable.
+(orange: streaming on the fallback). The truth file (default ``LOGDIR/truth.jsonl`` if
+present; :func:`~rmpf_link.analysis.series.read_truth`) is skipped if absent or unreadable.
 
 The drawing functions take a matplotlib ``Axes`` and arrays so the lockstep experiments reuse
 them (:func:`plot_error_comparison` draws Fig. 9). matplotlib is imported only when a figure is
@@ -24,142 +23,32 @@ made (Agg canvas, no pyplot, no display).
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from rmpf_link.analysis.series import (
+    TRUTH_NAME,
+    Limits,
+    LogError,
+    LogSeries,
+    estimate_error,
+    read_truth,
+    series_from_ticks,
+    state_spans,
+)
 from rmpf_link.daemon.flightlog import FLIGHT_LOG_NAME, read_flight_log
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-TRUTH_NAME = "truth.jsonl"
 STATE_ORDER = ("DISCONNECTED", "STANDBY", "HOLDING", "TARGET_LOST", "ENGAGED")
 _SHADE = {"off": ("0.6", 0.25, "not streaming"), "TARGET_LOST": ("tab:orange", 0.2, "TARGET_LOST (fallback)")}
 _AXIS_NAMES = ("N", "E", "D")
-
-
-class LogError(ValueError):
-    """A log directory that cannot be plotted (missing, empty, invalid)."""
-
-
-# ----------------------------------------------------------------------------- data
-
-
-@dataclass(frozen=True)
-class Limits:
-    """Actuation limits from the header's ``controller.limits`` (None when absent)."""
-
-    speed_min_m_s: float | None = None
-    speed_max_m_s: float | None = None
-    yaw_rate_max_rad_s: float | None = None
-    roll_rate_max_rad_s: float | None = None
-    pitch_rate_max_rad_s: float | None = None
-
-    @classmethod
-    def from_config(cls, config: Mapping[str, Any] | None) -> Limits:
-        raw = ((config or {}).get("controller") or {}).get("limits") or {}
-        return cls(**{k: _float_or_none(raw.get(k)) for k in cls.__dataclass_fields__})
-
-
-@dataclass(frozen=True)
-class LogSeries:
-    """The tick records as arrays over time (NaN where a value is missing, e.g. before engaging)."""
-
-    t_s: np.ndarray  # seconds since the first tick
-    t0_s: float  # the first tick's monotonic time
-    state: tuple[str, ...]
-    vehicle_ned_m: np.ndarray  # (N, 3)
-    target_ned_m: np.ndarray  # (N, 3), the daemon's estimate
-    p_d_ned_m: np.ndarray  # (N, 3)
-    e_norm_m: np.ndarray
-    u_raw: np.ndarray  # (N, m): [v_f, ω] planar, [v_f, ω_x, ω_y, ω_z] in 3D
-    u_sent: np.ndarray  # (N, m), NaN while not streaming
-    w_v: np.ndarray  # (N, n)
-    d_v_hat_ned_m_s: np.ndarray  # (N, n)
-    d_w_hat_rad_s: np.ndarray
-    gamma_dot_m_s: np.ndarray
-    g_err_m_s: np.ndarray
-    accepted: np.ndarray
-    rejected: np.ndarray
-    lost_seq: np.ndarray
-
-
-def series_from_ticks(ticks: Sequence[Mapping[str, Any]]) -> LogSeries:
-    """Arrays from the tick records of :func:`~rmpf_link.daemon.flightlog.read_flight_log`."""
-    if not ticks:
-        raise LogError("the log has no tick records")
-    t = np.array([_float_or_nan(r.get("t")) for r in ticks])
-    t0 = float(np.nanmin(t)) if np.any(np.isfinite(t)) else 0.0
-
-    def sub(key: str, field: str) -> list[Any]:
-        return [(r.get(key) or {}).get(field) for r in ticks]
-
-    def mpf(field: str) -> list[Any]:
-        return sub("mpf", field)
-
-    return LogSeries(
-        t_s=t - t0,
-        t0_s=t0,
-        state=tuple(str(r.get("state", "?")) for r in ticks),
-        vehicle_ned_m=_matrix(sub("vehicle", "pos_ned_m"), width=3),
-        target_ned_m=_matrix(sub("target", "pos_ned_m"), width=3),
-        p_d_ned_m=_matrix(mpf("p_d_ned_m"), width=3),
-        e_norm_m=_column(mpf("e_norm_m")),
-        u_raw=_matrix(mpf("u_raw")),
-        u_sent=_matrix(mpf("u_sent")),
-        w_v=_matrix(mpf("w_v")),
-        d_v_hat_ned_m_s=_matrix(mpf("d_v_hat_ned_m_s")),
-        d_w_hat_rad_s=_column(mpf("d_w_hat_rad_s")),
-        gamma_dot_m_s=_column(mpf("gamma_dot")),
-        g_err_m_s=_column(mpf("g_err")),
-        accepted=_column(sub("link", "accepted")),
-        rejected=_column(sub("link", "rejected")),
-        lost_seq=_column(sub("link", "lost_seq")),
-    )
-
-
-def read_truth(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """``(t_s, pos_ned_m (N, 3))`` of a truth JSONL file; a torn last line is ignored."""
-    t: list[float] = []
-    pos: list[Any] = []
-    lines = path.read_text().splitlines()
-    for i, line in enumerate(lines):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except ValueError:
-            if i == len(lines) - 1:
-                break
-            raise ValueError(f"{path}:{i + 1}: not a JSON line") from None
-        if isinstance(rec, dict) and "t" in rec and "pos_ned_m" in rec:
-            t.append(_float_or_nan(rec["t"]))
-            pos.append(rec["pos_ned_m"])
-    if not t:
-        raise ValueError(f"{path}: no records with 't' and 'pos_ned_m'")
-    return np.array(t), _matrix(pos, width=3)
-
-
-def state_spans(t_s: np.ndarray, states: Sequence[str]) -> list[tuple[float, float, str]]:
-    """Runs of equal state as ``(start_s, end_s, state)``; a run ends where the next one starts."""
-    spans: list[tuple[float, float, str]] = []
-    if len(t_s) == 0:
-        return spans
-    start = 0
-    for i in range(1, len(states) + 1):
-        if i == len(states) or states[i] != states[start]:
-            end = float(t_s[i]) if i < len(states) else float(t_s[-1])
-            spans.append((float(t_s[start]), end, states[start]))
-            start = i
-    return spans
 
 
 # ----------------------------------------------------------------------------- drawing on an Axes
@@ -323,7 +212,7 @@ def _fig_error(s: LogSeries, truth: tuple[np.ndarray, np.ndarray] | None) -> Fig
     fig, ax = _figure()
     plot_error(ax, s.t_s, s.e_norm_m, color="tab:blue", lw=1.0)
     if truth is not None:
-        est_err = _estimate_error(s, truth)
+        est_err = estimate_error(s, truth)
         if est_err is not None:
             ax.plot(s.t_s, est_err, color="tab:red", lw=0.8, alpha=0.8, label="target estimate error vs truth")
     shade_states(ax, s.t_s, s.state)
@@ -409,30 +298,6 @@ def _fig_state(s: LogSeries) -> Figure:
     return fig
 
 
-# ----------------------------------------------------------------------------- CLI
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("log_dir", metavar="LOGDIR", type=Path, help=f"a log directory holding {FLIGHT_LOG_NAME}")
-    parser.add_argument("--out", type=Path, default=None, help="directory for the PNGs (default: LOGDIR/plots)")
-    parser.add_argument(
-        "--truth", type=Path, default=None,
-        help=f"ground-truth JSONL of the target (default: LOGDIR/{TRUTH_NAME} if present)",
-    )
-
-
-def run(args: argparse.Namespace) -> int:
-    out = args.out if args.out is not None else args.log_dir / "plots"
-    try:
-        paths = plot_log(args.log_dir, out, args.truth)
-    except LogError as exc:
-        print(f"rmpf-link plot: error: {exc}", file=sys.stderr)
-        return 2
-    for p in paths:
-        print(p)
-    return 0
-
-
 # ----------------------------------------------------------------------------- helpers
 
 
@@ -467,52 +332,6 @@ def _load_truth(path: Path, explicit: bool) -> tuple[np.ndarray, np.ndarray] | N
     except (ValueError, OSError) as exc:
         print(f"rmpf-link plot: note: truth file skipped: {exc}", file=sys.stderr)
         return None
-
-
-def _estimate_error(s: LogSeries, truth: tuple[np.ndarray, np.ndarray]) -> np.ndarray | None:
-    """‖p̂_t − p_t‖ (N, E) at the tick times, truth linearly interpolated; None without overlap."""
-    t_truth, pos = truth
-    t_abs = s.t_s + s.t0_s
-    ok = np.isfinite(t_truth) & np.isfinite(pos[:, 0]) & np.isfinite(pos[:, 1])
-    if ok.sum() < 2:
-        return None
-    order = np.argsort(t_truth[ok])
-    tt, pp = t_truth[ok][order], pos[ok][order]
-    inside = (t_abs >= tt[0]) & (t_abs <= tt[-1])
-    if not inside.any():
-        return None
-    n = np.interp(t_abs, tt, pp[:, 0])
-    e = np.interp(t_abs, tt, pp[:, 1])
-    err = np.hypot(s.target_ned_m[:, 0] - n, s.target_ned_m[:, 1] - e)
-    return np.where(inside, err, np.nan)
-
-
-def _float_or_nan(x: Any) -> float:
-    try:
-        return float(x) if x is not None else np.nan
-    except (TypeError, ValueError):
-        return np.nan
-
-
-def _float_or_none(x: Any) -> float | None:
-    v = _float_or_nan(x)
-    return None if np.isnan(v) else v
-
-
-def _column(values: Sequence[Any]) -> np.ndarray:
-    return np.array([_float_or_nan(v) for v in values], dtype=float)
-
-
-def _matrix(rows: Sequence[Any], width: int | None = None) -> np.ndarray:
-    """Rows of possibly missing / short vectors as an (N, width) float array, NaN-padded."""
-    if width is None:
-        width = max((len(r) for r in rows if isinstance(r, (list, tuple))), default=1)
-    out = np.full((len(rows), width), np.nan)
-    for i, r in enumerate(rows):
-        if isinstance(r, (list, tuple)):
-            vals = [_float_or_nan(v) for v in r[:width]]
-            out[i, : len(vals)] = vals
-    return out
 
 
 def _pad(a: np.ndarray, width: int) -> np.ndarray:

@@ -8,22 +8,22 @@ from __future__ import annotations
 
 import argparse
 
-from rmpf_link.cli import dispatch as cliutil
-from rmpf_link.cli.dispatch import dispatch
+from rmpf_link.cli.dispatch import build_parser as build_subcommand_parser
+from rmpf_link.cli.dispatch import dispatch as dispatch_subcommand
 
 SUBCOMMANDS = {
     "check-config": ("rmpf_link.cli.check_config", "validate a configuration file"),
     "run": ("rmpf_link.cli.run", "run the guidance daemon"),
     "demo": ("rmpf_link.cli.demo", "one-command demo: target sim, SITL vehicle and daemon on loopback"),
-    "plot": ("rmpf_link.analysis.plotting", "draw the paper's figures from a flight log"),
-    "router": ("rmpf_link.links.router", "a Zenoh router (Python API) for multi-host fleets"),
-    "health": ("rmpf_link.daemon.health", "report a running daemon's state (for HEALTHCHECK)"),
+    "plot": ("rmpf_link.cli.plot", "draw the paper's figures from a flight log"),
+    "router": ("rmpf_link.cli.router", "a Zenoh router (Python API) for multi-host fleets"),
+    "health": ("rmpf_link.cli.health", "report a running daemon's state (for HEALTHCHECK)"),
 }
 
 
 def build_parser() -> argparse.ArgumentParser:
-    return cliutil.build_parser("rmpf-link", __doc__.splitlines()[0], SUBCOMMANDS)
+    return build_subcommand_parser("rmpf-link", __doc__.splitlines()[0], SUBCOMMANDS)
 
 
 def main(argv: list[str] | None = None) -> int:
-    return dispatch(build_parser(), argv)
+    return dispatch_subcommand(build_parser(), argv)

@@ -32,7 +32,7 @@ import yaml
 from rmpf_link.config import Config, ConfigError, config_from_dict, load_config, to_dict
 from rmpf_link.daemon.flightlog import read_flight_log
 from rmpf_link.links.ports import free_port
-from rmpf_link.model.paths import path_from_config
+from rmpf_link.control.factory import path_from_config
 from rmpf_link.analysis.scoring import summarise, true_mpf_errors
 
 # The demo's configuration: config/boat.yaml's tuned boat profile (the defaults plus a steady

@@ -19,7 +19,7 @@ from rmpf_link.codec.keys import KeyFileError, load_key_file
 from rmpf_link.config import Config, ConfigError, config_from_dict, load_config, to_dict
 from rmpf_link.daemon.clock import SystemClock
 from rmpf_link.guidance.engine import DaemonEngine
-from rmpf_link.daemon.health import StatusWriter
+from rmpf_link.daemon.status import StatusWriter
 from rmpf_link.daemon.loop import GuidanceLoop
 from rmpf_link.control.feasibility import check_config
 from rmpf_link.daemon.stop_signals import StopSignals

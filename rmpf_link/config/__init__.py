@@ -1,4 +1,8 @@
-"""Configuration: YAML -> frozen, validated :class:`Config` (see ``schema``)."""
+"""Configuration: YAML -> frozen, validated :class:`Config`; the public API of the configuration.
+
+``schema`` holds the daemon's sections and the root :class:`Config`, ``sim`` the simulators'
+sections, ``loader`` the YAML -> dataclass walk and its errors, ``checks`` the shared value checks.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +15,6 @@ from rmpf_link.config.schema import (
     Config,
     ControllerConfig,
     DaemonConfig,
-    DemoConfig,
     EstimatorConfig,
     LimitsConfig,
     ObserverConfig,
@@ -19,10 +22,9 @@ from rmpf_link.config.schema import (
     SafetyConfig,
     TargetBoundsConfig,
     TargetLinkConfig,
-    TargetSimConfig,
     VehicleConfig,
-    VehicleSimConfig,
 )
+from rmpf_link.config.sim import DemoConfig, TargetSimConfig, VehicleSimConfig
 
 __all__ = [
     "AutopilotLinkConfig",

@@ -24,7 +24,8 @@ import numpy as np
 from rmpf_link.config import Config
 from rmpf_link.control.params import LawParams
 from rmpf_link.model.geometry import skew
-from rmpf_link.model.paths import Path, path_from_config
+from rmpf_link.control.factory import path_from_config
+from rmpf_link.model.paths import Path
 
 
 class FeasibilityWarning(UserWarning):

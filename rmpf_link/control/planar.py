@@ -1,7 +1,14 @@
-"""Scalar fast path of one planar control tick: the same numbers as :func:`~rmpf_link.control.step.mpf_step`.
+"""The planar law as one kernel: the daemon's scalar tick and the batched Monte Carlo run the same statements.
 
-One tick of robust MPF for n = 2 in plain Python floats (no numpy call on the hot path, whose
-fixed cost is ~0.5-1 us per call and which :func:`mpf_step` makes ~40 times a tick):
+One tick of robust MPF for n = 2, :func:`planar_step`, written once over a small namespace of
+operations (:class:`Ops`). Over :data:`SCALAR_OPS` (``math`` and the builtins) it runs on
+Python floats with no numpy call on the hot path (whose fixed cost is ~0.5-1 us per call and
+which :func:`~rmpf_link.control.step.mpf_step` makes ~40 times a tick); over
+``sim.batch.NUMPY_OPS`` the same statements run on arrays, one entry per Monte Carlo run. The
+kernel uses only ``+ - * /``, comparisons of Python scalars (``dt``, the law's flags) and the
+operations of the namespace, so both paths compute the same numbers in the same order.
+``bench/RESULTS.md`` has the measurements that showed no slowdown against the two hand-written
+copies it replaced (``python -m bench``: ``control_step_us_p50``, ``monte_carlo_100_paper_s``).
 
 1. observers (15), (16), pole-matched (:mod:`rmpf_link.model.observers`), driven by the previous
    tick's saturated command and the mid-interval heading (FOSM-DO only);
@@ -11,7 +18,9 @@ fixed cost is ~0.5-1 us per call and which :func:`mpf_step` makes ~40 times a ti
 4. gamma by forward Euler (never wrapped).
 
 The order, the formulas and the association of every product are those of ``mpf_step``, so
-results agree to a few ulps (tests/test_fast_planar.py checks 1e-12 on random states).
+results agree to a few ulps: tests/unit/test_fast_planar.py holds the scalar path to
+``mpf_step`` (1e-12 on random states, every law and path) and tests/unit/test_batch.py holds
+the batched path to the scalar scenario runs (1e-9 on the scored figures).
 Rotations enter as (cos, sin) of the heading: R(psi) = [[c, -s], [s, c]] (body -> NED).
 
 Pure functional core: :func:`planar_step` maps (law, path evaluator, state, pose, target, dt)
@@ -30,15 +39,64 @@ import numpy as np
 
 from rmpf_link.control.params import LawParams
 from rmpf_link.control.step import ControllerState, StepOutput
-from rmpf_link.model.poses import TargetState, VehiclePose
+from rmpf_link.model.geometry import wrap_angle_rad
 from rmpf_link.model.observers import ObserverState, discrete_gains
 from rmpf_link.model.paths import Circle, Ellipse, FixedPoint, Lemniscate, Line, Path
+from rmpf_link.model.poses import TargetState, VehiclePose
 
 PathEval = Callable[[float], tuple[float, float, float, float]]
 """gamma -> (p_x, p_y, dp_x/dgamma, dp_y/dgamma) of p_d^t in the target frame."""
 
 _TWO_PI = 2.0 * math.pi
-_PI = math.pi
+
+
+class Ops:
+    """The operations a tick uses besides ``+ - * /`` and comparisons of scalars, as one namespace.
+
+    :data:`SCALAR_OPS` binds them to :mod:`math` and the builtins (the daemon's tick);
+    ``sim.batch.NUMPY_OPS`` to their elementwise numpy forms (the Monte Carlo, one array
+    entry per run). ``remainder(a, p)`` is IEEE ``math.remainder``; ``wrap`` is
+    :func:`~rmpf_link.model.geometry.wrap_angle_rad` ([-pi, pi)); ``saturate(x, lo, hi)`` is
+    ``minimum(maximum(x, lo), hi)`` with NaN counted as 0 (infinities clip); ``minimum`` /
+    ``maximum`` are those of two values (NaN propagates).
+    """
+
+    __slots__ = ("cos", "sin", "atan2", "tanh", "sqrt", "minimum", "maximum", "remainder", "wrap", "saturate")
+
+    def __init__(
+        self,
+        *,
+        cos: Callable,
+        sin: Callable,
+        atan2: Callable,
+        tanh: Callable,
+        sqrt: Callable,
+        minimum: Callable,
+        maximum: Callable,
+        remainder: Callable,
+        wrap: Callable,
+        saturate: Callable,
+    ) -> None:
+        self.cos, self.sin, self.atan2, self.tanh, self.sqrt = cos, sin, atan2, tanh, sqrt
+        self.minimum, self.maximum, self.remainder = minimum, maximum, remainder
+        self.wrap, self.saturate = wrap, saturate
+
+
+def _saturate(x: float, lo: float, hi: float) -> float:
+    """``min(max(x, lo), hi)`` with NaN as 0 (the same comparisons as the builtins, in one call)."""
+    if x != x:
+        x = 0.0
+    if lo > x:
+        x = lo
+    if hi < x:
+        x = hi
+    return x
+
+
+SCALAR_OPS = Ops(
+    cos=math.cos, sin=math.sin, atan2=math.atan2, tanh=math.tanh, sqrt=math.sqrt, minimum=min, maximum=max,
+    remainder=math.remainder, wrap=wrap_angle_rad, saturate=_saturate,
+)  # fmt: skip
 
 
 class PlanarLaw(NamedTuple):
@@ -149,11 +207,15 @@ def _sense(direction: str) -> float:
     return -1.0 if direction == "ccw" else 1.0
 
 
-def path_evaluator(path: Path) -> PathEval:
-    """A scalar evaluator of a planar path (closed forms of :mod:`rmpf_link.model.paths`; any other: its methods)."""
+def path_evaluator(path: Path, ops: Ops = SCALAR_OPS) -> PathEval:
+    """An evaluator of a planar path (closed forms of :mod:`rmpf_link.model.paths`; any other: its methods).
+
+    Over ``ops``: with an array namespace the closed forms take and return arrays of gamma (the
+    generic fallback is scalar only).
+    """
     if path.n != 2:
         raise ValueError(f"the fast path is planar: path n = {path.n}")
-    cos, sin = math.cos, math.sin
+    cos, sin = ops.cos, ops.sin
     if isinstance(path, Circle):
         r, phase, s_r, s = path.radius_m, path.phase_rad, _sense(path.direction) * path.radius_m, _sense(path.direction)
 
@@ -208,10 +270,6 @@ def _gains(k1: float, k2: float, h: float) -> tuple[float, float]:
     return discrete_gains(k1, k2, h)
 
 
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + _PI) % _TWO_PI - _PI
-
-
 def planar_step(
     law: PlanarLaw,
     path: PathEval,
@@ -228,30 +286,36 @@ def planar_step(
     target_ve_m_s: float,
     target_yaw_rate_rad_s: float,
     dt: float,
+    ops: Ops = SCALAR_OPS,
 ) -> tuple[FastState, FastOutput]:
-    """One planar tick (see the module docstring); ``dt`` is the time since the previous tick (0 on the first)."""
+    """One planar tick (see the module docstring); ``dt`` is the time since the previous tick (0 on the first).
+
+    With ``ops`` an array namespace (``sim.batch.NUMPY_OPS``), the positions, rotations, target
+    and the fields of ``s`` are arrays (one entry per run) and so is every output; ``dt``, the
+    flags of ``s`` and ``law`` stay Python scalars shared by all runs.
+    """
     c, sn = cos_psi, sin_psi
     # 1. observers (15), (16)
     started, pn, pe, ph, dn, de, dw = (
         s.observer_started, s.pos_hat_n_m, s.pos_hat_e_m, s.heading_hat_rad, s.d_v_hat_n_m_s, s.d_v_hat_e_m_s, s.d_w_hat_rad_s,
     )  # fmt: skip
     if law.use_do:
-        heading = math.atan2(sn, c)
+        heading = ops.atan2(sn, c)
         if not started:
             started, pn, pe, ph, dn, de, dw = True, north_m, east_m, heading, 0.0, 0.0, 0.0
         elif s.has_last and dt > 0.0:
-            psi0 = math.atan2(s.last_sin, s.last_cos)
-            psi_mid = psi0 + 0.5 * math.remainder(heading - psi0, _TWO_PI)
+            psi0 = ops.atan2(s.last_sin, s.last_cos)
+            psi_mid = psi0 + 0.5 * ops.remainder(heading - psi0, _TWO_PI)
             u0 = s.last_speed_m_s
-            vn, ve = u0 * math.cos(psi_mid), u0 * math.sin(psi_mid)
+            vn, ve = u0 * ops.cos(psi_mid), u0 * ops.sin(psi_mid)
             l1, l2 = _gains(law.obs_t[0], law.obs_t[1], dt)
             pred_n, pred_e = pn + (vn + dn) * dt, pe + (ve + de) * dt
             rn, re = north_m - pred_n, east_m - pred_e
             pn, pe, dn, de = pred_n + l1 * rn, pred_e + l1 * re, dn + l2 * rn, de + l2 * re
             l1, l2 = _gains(law.obs_r[0], law.obs_r[1], dt)
             pred = ph + (s.last_yaw_rate_rad_s + dw) * dt
-            r = _wrap(heading - pred)
-            ph, dw = _wrap(pred + l1 * r), dw + l2 * r
+            r = ops.wrap(heading - pred)
+            ph, dw = ops.wrap(pred + l1 * r), dw + l2 * r
     # 2. path dynamics
     gamma = s.gamma
     px, py, tx, ty = path(gamma)
@@ -266,13 +330,13 @@ def planar_step(
     eta = -(ex * (c * gn + sn * ge) + ey * (-sn * gn + c * ge))
     if law.smooth_dead_zone:
         d = law.dead_zone_delta
-        g_err = -law.k_eta * law.gamma_dot_d_m_s * (math.tanh(eta + d) + math.tanh(eta - d))
+        g_err = -law.k_eta * law.gamma_dot_d_m_s * (ops.tanh(eta + d) + ops.tanh(eta - d))
     else:
-        g_err = -law.k_eta * min(max(eta, -1.0), 1.0)
+        g_err = -law.k_eta * ops.minimum(ops.maximum(eta, -1.0), 1.0)
     gamma_dot = law.gamma_dot_d_m_s + g_err
     # 3. law (8) with (14) and (17)
-    e_norm = math.sqrt(ex * ex + ey * ey)
-    k = law.rho_m_s / max(e_norm, law.boundary_layer_m)
+    e_norm = ops.sqrt(ex * ex + ey * ey)
+    k = law.rho_m_s / ops.maximum(e_norm, law.boundary_layer_m)
     wx, wy = k * ex, k * ey
     if law.use_do:
         dhx = (c * dn + sn * de) + -e2 * dw
@@ -287,10 +351,8 @@ def planar_step(
     by = (-(law.kp10 * ex + law.kp11 * ey) + ffy) - (wy + dhy)
     u0_raw = law.pi00 * bx + law.pi01 * by
     u1_raw = law.pi10 * bx + law.pi11 * by
-    u0 = 0.0 if u0_raw != u0_raw else u0_raw
-    u1 = 0.0 if u1_raw != u1_raw else u1_raw
-    u0 = min(max(u0, law.u_min0), law.u_max0)
-    u1 = min(max(u1, law.u_min1), law.u_max1)
+    u0 = ops.saturate(u0_raw, law.u_min0, law.u_max0)
+    u1 = ops.saturate(u1_raw, law.u_min1, law.u_max1)
     # 4. gamma by forward Euler
     new = FastState(
         gamma + gamma_dot * dt if dt > 0.0 else gamma, started, pn, pe, ph, dn, de, dw, True, u0, u1, c, sn

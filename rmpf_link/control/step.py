@@ -4,7 +4,8 @@ Functional core: :func:`mpf_step` maps (params, path, state, vehicle pose, targe
 estimate, dt) to (new state, output) and touches nothing else. :class:`MPFController`
 is the thin stateful convenience wrapper used by the daemon and the lockstep sim.
 
-Order inside a tick (the authors' implementation, REFERENCE section 2):
+Order inside a tick (as the authors' code linked from the paper's acknowledgments orders it;
+docs/library.md, "Choices where the paper is silent"):
 1. observers advanced with the previous tick's *saturated* command and the new pose;
 2. p_d, e_v (6), eta (20), g_err, gamma_dot (5) at the current gamma;
 3. u_v from (8) with w_v (14) (+ d_hat (17) for FOSM-DO), then per-channel saturation;
@@ -80,7 +81,7 @@ def _observer_update(params: LawParams, state: ControllerState, pose: VehiclePos
             obs.heading_hat_rad, obs.d_w_hat_rad_s, float(u[1]), pose.heading_rad, params.observer_rotational, dt
         )
         return ObserverState(p_hat, d_v, psi_hat, d_w)
-    # 3D: translational observer only (d_w is not observed; see README)
+    # 3D: translational observer only (d_w is not observed; see docs/library.md)
     rot_mid = state.last_rot @ so3_exp(0.5 * dt * u[1:4])
     vel = rot_mid[:, 0] * float(u[0])
     p_hat, d_v = translational_step(

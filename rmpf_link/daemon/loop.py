@@ -5,8 +5,9 @@ that is late by more than a period skips the missed deadlines (counted in ``over
 
 Target samples are fused on arrival, on the thread that received them (Zenoh's callback
 thread, the UDP reader): :meth:`GuidanceLoop.on_target_datum` is the target link's sink and
-updates the estimator at once under the loop's lock, which every tick also holds. There is no
-hand-over queue and no wake-up of the loop thread between a sample and the estimator.
+hands the datum to :meth:`~rmpf_link.guidance.engine.DaemonEngine.on_target_datum` at once,
+under the loop's lock, which every tick also holds. There is no hand-over queue and no wake-up
+of the loop thread between a sample and the estimator.
 
 MAVLink is drained, not waited on: the loop sleeps until the next deadline (at most
 ``MAX_WAIT_S`` at a time, then drains the link so its socket buffer never fills at low rates),
@@ -27,9 +28,8 @@ from typing import Any, Callable, Protocol
 
 from rmpf_link.daemon.clock import Clock
 from rmpf_link.guidance.engine import DaemonEngine, TickOutput
+from rmpf_link.guidance.intake import TargetDatum
 from rmpf_link.links.mavlink_transport import MavlinkTransport
-from rmpf_link.links.factory import SenderClockAnchor, sample_from_mavlink
-from rmpf_link.links.target_sub import TargetDatum
 
 MAX_WAIT_S = 0.05
 DEADLINE_SLACK_S = 1e-6  # a deadline this close counts as reached (no sub-microsecond sleeps)
@@ -89,20 +89,14 @@ class GuidanceLoop:
         self.period_s = 1.0 / engine.cfg.daemon.rate_hz
         self.stats = LoopStats()
         self.last_output: TickOutput | None = None
-        self._anchor = SenderClockAnchor()
         self._lock = threading.Lock()  # the engine is shared by the loop thread and the target link's thread
 
     # ------------------------------------------------------------------ inputs
     def on_target_datum(self, d: TargetDatum) -> None:
-        """The target link's sink (any thread): validate and fuse the datum now."""
+        """The target link's sink (any thread): validate and fuse the datum now, at its arrival time."""
         offset = self.clock.wall() - self.clock.monotonic()
         with self._lock:
-            if d.wire is not None:
-                self.engine.on_target_bytes(d.wire, d.arrival_s, offset)
-            elif d.mavlink is not None:
-                t_unix = self._anchor.to_unix(d.mavlink.time_ms, d.arrival_s + offset)
-                sample = sample_from_mavlink(d.mavlink, t_unix, self.engine.guidance.last_target_heading_rad())
-                self.engine.on_target_sample(sample, d.arrival_s, offset, authenticated=d.mavlink.signed)
+            self.engine.on_target_datum(d, d.arrival_s, offset)
 
     def pump(self) -> None:
         """Absorb every MAVLink frame that has arrived, without blocking."""

@@ -1,9 +1,14 @@
-"""Target estimators (Sec. IV-B): the paper's CV Kalman filter and a coordinated-turn EKF.
+"""estimation: the target's pose and velocities from noisy, late or missing samples (Sec. IV-B).
 
-Both share one interface (:class:`~rmpf_link.estimation.types.TargetEstimator`): ``predict(t)``
-every control tick, ``update(meas)`` when a pose sample arrives (fused at its source time,
-late or not), ``estimate(t)`` with the paper's 10 s timeout fallback, ``counters``, ``reset()``.
-Pure: time is an argument, nothing here reads a clock or touches I/O.
+The paper's constant-velocity Kalman filter (``paper_kf``) and an IMM of coordinated-turn EKFs
+for turning targets (``ct_ekf``), on shared Kalman equations, history and timeout handling
+(``base``) and types (``types``). Both share one interface
+(:class:`~rmpf_link.estimation.types.TargetEstimator`): ``predict(t)`` every control tick,
+``update(meas)`` when a pose sample arrives (fused at its source time, late or not),
+``estimate(t)`` with the paper's 10 s timeout fallback, ``counters``, ``reset()``. Pure: time is
+an argument, nothing here reads a clock or touches I/O. It may import :mod:`rmpf_link.model`
+(poses, geometry), :mod:`rmpf_link.config` (its section's type), numpy and filterpy; nothing
+downstream (control, safety, guidance) and nothing of the shell.
 """
 
 from __future__ import annotations

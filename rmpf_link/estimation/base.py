@@ -85,7 +85,7 @@ def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
 def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tuple[Array, Array, Array, Array]:
     """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (for likelihoods).
 
-    (filterpy's ``return_all`` would also evaluate a log-likelihood through scipy.stats, ~100 us.)
+    (filterpy's ``return_all`` would also evaluate a log-likelihood through scipy.stats, which is slow.)
     """
     m = z.shape[0]
     y = z - x[:m]

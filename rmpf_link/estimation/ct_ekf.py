@@ -38,26 +38,10 @@ Both start from the first pose with ``u = r = c = 0``, standard deviations ``ini
 ``init_std_heading_rad``, ``ct_init_std_speed_m_s``, ``init_std_yaw_rate_rad_s``,
 ``ct_init_std_current_m_s``, model probabilities at the chain's stationary distribution.
 
-Accuracy, paper loiter (REFERENCE section 5: 1 Hz poses, noise 0.1 m^2 / 1e-4 rad^2, no delay;
-10 Hz predictions; 900 s scored over t >= 300 s at every 10 Hz prediction instant; 8 seeds;
-default configuration; ``tests/test_estimation_accuracy.py`` checks shorter runs with margins):
-
-=============================  ==============  =============
-RMS error                      paper CV KF     this IMM
-=============================  ==============  =============
-velocity (m/s)                 0.119           0.013
-position (m)                   0.350           0.142
-heading (rad)                  0.0078          0.0066
-yaw rate (rad/s)               0.0025          0.0017
-=============================  ==============  =============
-
-Other targets (3 seeds, 900 s, scored from 60 s; velocity RMS in m/s, paper / IMM): straight
-line at 1 m/s 0.111 / 0.012; stop-and-go (1 m/s, stops at 0.2 m/s^2) 0.218 / 0.245; 90 degree
-turns at 0.15 rad/s every 100 s 0.160 / 0.034; figure eight of 60 m loops 0.119 / 0.018.
-A single CT-EKF tuned to cope with those manoeuvres (PSDs 1e-3 / 1e-6) reached only 0.034 on
-the loiter, 0.287 on stop-and-go and 0.080 in the sharp turns, hence the IMM.
-
-Cost (this machine, numpy 2): predict ~26 us (two EKFs), on-time update ~100 us, estimate ~18 us.
+Accuracy against the paper's filter on the target of the paper scenario (Sec. IV-D) and on
+manoeuvring targets, and why one CT-EKF is not enough (hence the IMM): docs/paper.md, "Target
+estimators on the paper loiter" (``tests/unit/test_estimation_accuracy.py`` checks shorter runs
+with margins). Timings: bench/RESULTS.md.
 """
 
 from __future__ import annotations

@@ -23,9 +23,8 @@ one 1 s prediction, so this filter's bandwidth depends on the tick rate (as in t
 implementation). The heading innovation is wrapped to [-pi, pi) and the heading state is kept
 wrapped. Matrices for the last ``dt`` are cached (the control tick is nearly constant).
 
-Accuracy on the paper loiter (REFERENCE section 5; 1 Hz poses, 10 Hz predictions; 8 seeds,
-scored over t in [300, 900] s): velocity RMS 0.119 m/s, position 0.350 m; the table in
-:mod:`rmpf_link.estimation.ct_ekf` puts them next to the improved filter's.
+Accuracy on the target of the paper scenario (Sec. IV-D), next to the improved filter's
+(:mod:`rmpf_link.estimation.ct_ekf`): docs/paper.md, "Target estimators on the paper loiter".
 """
 
 from __future__ import annotations
@@ -80,8 +79,9 @@ class PaperCVModel(PlanarModel):
         """``(F(dt), Q(dt))``; cached for the last ``dt``.
 
         Q is filterpy's ``Q_discrete_white_noise(2, dt, var)`` per axis pair, written out as
-        ``var [[dt^4/4, dt^3/2], [dt^3/2, dt^2]]`` (calling it per tick costs ~100 us through
-        scipy's ``block_diag``; the tests check the two are equal).
+        ``var [[dt^4/4, dt^3/2], [dt^3/2, dt^2]]`` (calling it per tick goes through
+        scipy's ``block_diag``, which costs more than the rest of the predict; the tests check the
+        two are equal).
         """
         if dt != self._cache_dt:
             F = np.eye(_N) + dt * self._shift

@@ -2,10 +2,17 @@
 
 :class:`DaemonEngine` owns :class:`~rmpf_link.guidance.tick.Guidance` and
 :class:`~rmpf_link.mavlink.autopilot_client.AutopilotClient`. The shell feeds it MAVLink
-messages and target payloads with their arrival times and calls :meth:`DaemonEngine.tick`
-at the loop rate; it sends what the tick returns and appends the record to the flight log.
+messages and target datums with their arrival times and calls :meth:`DaemonEngine.tick`
+at the loop rate; it sends what the tick returns and appends the record
+(:mod:`rmpf_link.guidance.record`) to the flight log.
 
-Engagement rules (README, "Engagement and safety"):
+MAVLink targets (FOLLOW_TARGET / GLOBAL_POSITION_INT) carry the sender's boot-time clock, not
+UNIX time: :class:`~rmpf_link.mavlink.target_messages.SenderClockAnchor` maps it onto the
+daemon's clock at the first message (re-anchoring when the sender's clock jumps back, i.e. it
+rebooted), so ordering and duplicate checks still work on the sender's own timestamps. They
+carry no sequence number either, so the intake counts no losses for them.
+
+Engagement rules (docs/safety.md, "Transitions, engaging, hand-over"):
 - it streams only in ENGAGED / TARGET_LOST, i.e. while the HEARTBEAT says armed + guided;
 - with ``auto_engage`` it switches to guided and arms itself only at start-up, only a vehicle
   it first saw *disarmed*, retrying every ``engage_retry_s`` until the HEARTBEAT agrees (an ACK
@@ -45,18 +52,26 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
-from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from rmpf_link.control import steering as steering_id
+from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
+from rmpf_link.control import steering as steering_id
+from rmpf_link.guidance.intake import TargetDatum, Verdict
+from rmpf_link.guidance.record import tick_record
 from rmpf_link.guidance.tick import Guidance, TickResult, VehicleStatus
-from rmpf_link.guidance.intake import Verdict
+from rmpf_link.mavlink.autopilot_client import (
+    SEVERITY_CRITICAL,
+    SEVERITY_INFO,
+    SEVERITY_WARNING,
+    AutopilotClient,
+    Message,
+    describe_request,
+)
+from rmpf_link.mavlink.target_messages import SenderClockAnchor, sample_from_mavlink
+from rmpf_link.model.geometry import orthonormalize, rot_z, so3_exp
 from rmpf_link.model.poses import VehiclePose
 from rmpf_link.safety.states import STREAMING_STATES, State
-from rmpf_link.model.geometry import rot_z
-from rmpf_link.model.geometry import orthonormalize, so3_exp
-from rmpf_link.mavlink.autopilot_client import AutopilotClient
 
 NAMED_VALUE_PERIOD_S = 1.0
 REJECTION_REPORT_PERIOD_S = 10.0
@@ -71,7 +86,7 @@ class TickOutput:
     it later gives the same record.
     """
 
-    messages: list[mav.MAVLink_message]
+    messages: list[Message]
     result: TickResult
     log_lines: list[str]  # human-readable events (transitions, engage)
     build_record: Callable[[], dict[str, Any]] = field(repr=False)
@@ -82,9 +97,22 @@ class TickOutput:
 
 
 class DaemonEngine:
+    """The daemon's logic between its links, without I/O: no socket, no thread, no clock.
+
+    Inputs are calls with the time on the daemon's monotonic clock: :meth:`on_mavlink` for every
+    message from the autopilot, :meth:`on_target_datum` for every datum of the target link (wire
+    bytes, or a MAVLink FOLLOW_TARGET / GLOBAL_POSITION_INT that the link has parsed), and
+    :meth:`tick` at the loop rate, which returns the messages to send and the flight-log record.
+    The daemon loop (:mod:`rmpf_link.daemon.loop`) and the lockstep world (:mod:`sim.lockstep`)
+    drive the same engine; neither adds logic of its own.
+    """
+
     def __init__(self, cfg: Config, hmac_key: bytes | None = None, auto_engage: bool | None = None) -> None:
         self.cfg = cfg
         self.guidance = Guidance(cfg, hmac_key=hmac_key)
+        # MAVLink target messages carry no sequence number: no losses are counted from their seq
+        self.guidance.intake.sequenced = not parse_target_uri(cfg.target_link.uri).is_mavlink
+        self._sender_clock = SenderClockAnchor()  # a MAVLink target's boot-time clock onto UNIX time
         self.client = AutopilotClient(cfg.autopilot_link, n=cfg.controller.n)
         self.auto_engage = cfg.daemon.auto_engage if auto_engage is None else auto_engage
         self._engage_allowed = self.auto_engage
@@ -106,10 +134,29 @@ class DaemonEngine:
         self._hold_down_m: float | None = None  # holonomic, planar: the z (NED) to hold while streaming
 
     # ------------------------------------------------------------------ inputs
-    def on_mavlink(self, msg: mav.MAVLink_message, now_s: float) -> None:
+    def on_mavlink(self, msg: Message, now_s: float) -> None:
         self.client.on_message(msg, now_s)
         if msg.get_type() == "GPS_GLOBAL_ORIGIN":
             self.guidance.intake.origin = self.client.view.origin
+
+    def on_target_datum(self, datum: TargetDatum, now_s: float, wall_minus_mono_s: float) -> Verdict:
+        """A datum from the target link, arrived at ``now_s``: validate it and fuse it now.
+
+        ``now_s`` is the arrival time on the daemon's monotonic clock (the loop passes
+        ``datum.arrival_s``, which the link read from that clock). Wire bytes go to
+        :meth:`on_target_bytes`. A MAVLink target position is stamped on the daemon's UNIX clock
+        by the sender-clock anchor (at its first message, or when the sender rebooted), takes the
+        estimated heading when it reports none, and counts as authenticated when its signature
+        was checked.
+        """
+        pos = datum.mavlink
+        if pos is None:
+            if datum.wire is None:
+                raise ValueError("a target datum carries wire bytes or a MAVLink target position")
+            return self.on_target_bytes(datum.wire, now_s, wall_minus_mono_s)
+        t_unix_s = self._sender_clock.to_unix(pos.time_ms, now_s + wall_minus_mono_s)
+        sample = sample_from_mavlink(pos, t_unix_s, self.guidance.last_target_heading_rad())
+        return self.on_target_sample(sample, now_s, wall_minus_mono_s, authenticated=pos.signed)
 
     def on_target_bytes(self, payload: bytes, now_s: float, wall_minus_mono_s: float) -> Verdict:
         return self._noted(self.guidance.on_target_bytes(payload, now_s, wall_minus_mono_s))
@@ -148,7 +195,7 @@ class DaemonEngine:
             t = result.transition
             line = f"{t.old.value} -> {t.new.value}: {t.reason}"
             lines.append(line)
-            severity = mav.MAV_SEVERITY_WARNING if t.new in (State.TARGET_LOST, State.HOLDING, State.DISCONNECTED) else mav.MAV_SEVERITY_INFO
+            severity = SEVERITY_WARNING if t.new in (State.TARGET_LOST, State.HOLDING, State.DISCONNECTED) else SEVERITY_INFO
             messages.extend(c.statustexts(f"RMPF {t.new.value}: {t.reason}", severity))
         streaming = result.state in STREAMING_STATES
         if streaming:
@@ -172,8 +219,8 @@ class DaemonEngine:
                 if reqs:
                     messages.extend(reqs)
                     self.engage_requests_sent += 1
-                    self._armed_by_us |= any(_describe(m) == "arm" for m in reqs)
-                    lines.append("auto-engage: requesting " + ", ".join(_describe(m) for m in reqs))
+                    self._armed_by_us |= any(describe_request(m) == "arm" for m in reqs)
+                    lines.append("auto-engage: requesting " + ", ".join(describe_request(m) for m in reqs))
                 self._next_engage_s = now_s + self.cfg.daemon.engage_retry_s
         if result.setpoint is not None and vehicle.pose is not None:
             messages.append(self._setpoint(result.setpoint, vehicle.pose, now_s))
@@ -185,9 +232,9 @@ class DaemonEngine:
             self._next_named_s = now_s + NAMED_VALUE_PERIOD_S
         link = {"accepted": self.guidance.intake.accepted, "rejected": self.guidance.intake.rejected_total,
                 "lost_seq": self.guidance.intake.lost_seq}  # fmt: skip
-        return TickOutput(messages, result, lines, functools.partial(_record, now_s, vehicle, result, link))
+        return TickOutput(messages, result, lines, functools.partial(tick_record, now_s, vehicle, result, link))
 
-    def _setpoint(self, u: np.ndarray, pose: VehiclePose, now_s: float) -> mav.MAVLink_message:
+    def _setpoint(self, u: np.ndarray, pose: VehiclePose, now_s: float) -> Message:
         """The setpoint message, with the height hold of a holonomic vehicle in planar mode."""
         c, hold = self.client, self._hold_down_m
         if hold is None:
@@ -199,7 +246,7 @@ class DaemonEngine:
         vz = max(-v.vertical_speed_max_m_s, min(v.vertical_speed_max_m_s, v.height_gain_1_s * (hold - z)))
         return c.setpoint(u, pose, now_s, vz_m_s=vz)
 
-    def _identify(self, now_s: float, messages: list[mav.MAVLink_message], lines: list[str]) -> None:
+    def _identify(self, now_s: float, messages: list[Message], lines: list[str]) -> None:
         """Update the steering decision from the HEARTBEAT and the parameters read; say when it changes.
 
         A final decision is kept: a vehicle does not change its type, and a stray or forged
@@ -221,14 +268,14 @@ class DaemonEngine:
             self.guidance.unsupported = d.refused
             self._engage_allowed = False
             lines.append(f"error: vehicle not supported: {d.refused}")
-            messages.extend(self.client.statustexts(f"RMPF refused: {d.refused}", mav.MAV_SEVERITY_CRITICAL))
+            messages.extend(self.client.statustexts(f"RMPF refused: {d.refused}", SEVERITY_CRITICAL))
             return
         self.guidance.set_steering(d.steering)
         lines.append(f"steering {d.steering}: {d.reason}")
-        messages.extend(self.client.statustexts(f"RMPF steering {d.steering}: {d.reason}", mav.MAV_SEVERITY_INFO))
+        messages.extend(self.client.statustexts(f"RMPF steering {d.steering}: {d.reason}", SEVERITY_INFO))
 
     def _disarm_if_armed_outside_guided(
-        self, vehicle: VehicleStatus, messages: list[mav.MAVLink_message], lines: list[str]
+        self, vehicle: VehicleStatus, messages: list[Message], lines: list[str]
     ) -> None:
         """A vehicle this daemon armed, showing another mode before its first ENGAGED tick, is disarmed."""
         if not (self._armed_by_us and not self._ever_engaged and vehicle.armed and not vehicle.guided):
@@ -241,9 +288,9 @@ class DaemonEngine:
         why = f"armed by rmpf_link but in mode {self.client.view.custom_mode}, not the guided mode: disarming"
         lines.append(f"auto-engage: {why}")
         messages.append(self.client.disarm())
-        messages.extend(self.client.statustexts(f"RMPF {why}", mav.MAV_SEVERITY_WARNING))
+        messages.extend(self.client.statustexts(f"RMPF {why}", SEVERITY_WARNING))
 
-    def _report_rejections(self, now_s: float, messages: list[mav.MAVLink_message], lines: list[str]) -> None:
+    def _report_rejections(self, now_s: float, messages: list[Message], lines: list[str]) -> None:
         rejected = self.guidance.intake.rejected
         if now_s < self._next_rejection_report_s or rejected == self._reported_rejections:
             return
@@ -254,7 +301,7 @@ class DaemonEngine:
         last = self._last_rejection
         detail = f" (last: {last.reason}: {last.detail})" if last is not None and last.detail else ""
         lines.append(f"target samples rejected: {counts}{detail}")
-        messages.extend(self.client.statustexts(f"RMPF target rejected: {counts}", mav.MAV_SEVERITY_WARNING))
+        messages.extend(self.client.statustexts(f"RMPF target rejected: {counts}", SEVERITY_WARNING))
 
     def _auto_engage_rules(self, now_s: float, vehicle: VehicleStatus, lines: list[str]) -> None:
         fresh = vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s
@@ -287,73 +334,3 @@ class DaemonEngine:
             "disarms_sent": self.disarms_sent,
             "autopilot": {"dialect": self.client.dialect, **self.client.counters},
         }
-
-
-def _record(now_s: float, vehicle: VehicleStatus, r: TickResult, link: dict[str, int]) -> dict[str, Any]:
-    """The flight-log record of a tick (finite numbers rounded to 1e-6, non-finite as None)."""
-    est = r.estimate
-    rec: dict[str, Any] = {
-        "t": round(now_s, 6),
-        "state": r.state.value,
-        "armed": vehicle.armed,
-        "guided": vehicle.guided,
-        "hb_age_s": _num(vehicle.heartbeat_age_s),
-        "pose_age_s": _num(vehicle.pose_age_s),
-        "target": {"status": est.status, "age_s": _num(est.age_s)}
-        if est.status == "uninitialised"
-        else {
-            "status": est.status,
-            "age_s": _num(est.age_s),
-            "pos_ned_m": _vec(est.pos_ned_m),
-            "heading_rad": _num(est.heading_rad),
-            "vel_ned_m_s": _vec(est.vel_ned_m_s),
-            "yaw_rate_rad_s": _num(est.yaw_rate_rad_s),
-            "cov_diag": _vec(np.diag(est.cov)) if est.cov.size else [],
-        },
-        "link": link,
-    }
-    if vehicle.pose is not None:
-        rec["vehicle"] = {"pos_ned_m": _vec(vehicle.pose.pos_ned_m), "heading_rad": _num(vehicle.pose.heading_rad)}
-    if r.step is not None:
-        s = r.step
-        rec["mpf"] = {
-            "gamma": _num(s.gamma),
-            "gamma_dot": _num(s.gamma_dot),
-            "g_err": _num(s.g_err),
-            "eta": _num(s.eta),
-            "e_v": _vec(s.e_v),
-            "e_norm_m": _num(s.e_norm_m),
-            "u_raw": _vec(s.u_raw),
-            "u_sat": _vec(s.u_sat),
-            "u_act": _vec(r.command) if r.command is not None else None,
-            "u_sent": _vec(r.setpoint) if r.setpoint is not None else None,
-            "actuation": r.actuation,
-            "w_v": _vec(s.w_v),
-            "d_hat_body": _vec(s.d_hat_body),
-            "d_v_hat_ned_m_s": _vec(s.d_v_hat_ned_m_s),
-            "d_w_hat_rad_s": _num(s.d_w_hat_rad_s),
-            "p_d_ned_m": _vec(s.p_d_ned_m),
-        }
-    if r.override:
-        rec["override"] = r.override
-    if r.transition is not None:
-        rec["transition"] = {"from": r.transition.old.value, "to": r.transition.new.value, "reason": r.transition.reason}
-    return rec
-
-
-def _describe(msg: mav.MAVLink_message) -> str:
-    if msg.get_type() == "COMMAND_LONG":
-        if msg.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
-            return "arm"
-        if msg.command == mav.MAV_CMD_DO_SET_MODE:
-            return f"mode {int(msg.param2)}"
-    return msg.get_type()
-
-
-def _num(x: float) -> float | None:
-    x = float(x)
-    return round(x, 6) if x - x == 0.0 else None  # x - x is nan for nan and +-inf
-
-
-def _vec(a: np.ndarray) -> list[float | None]:
-    return [round(x, 6) if x - x == 0.0 else None for x in np.asarray(a, dtype=float).ravel().tolist()]

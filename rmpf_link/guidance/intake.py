@@ -7,7 +7,13 @@ the last accepted; out of order: older than it; both also stop replays), and a p
 gate: the distance from the last accepted position may not exceed what the target could have
 moved since, ``max_target_speed_m_s * dt + gate_margin_m``. The gate widens with the time since
 the last accepted sample, so a target is re-acquired after a long outage. Every rejection is
-counted by reason; none raises.
+counted by reason; none raises. Gaps in the sequence numbers of accepted samples are counted as
+lost (``lost_seq``) only for a feed that numbers its samples (:attr:`TargetIntake.sequenced`):
+the wire format does; MAVLink FOLLOW_TARGET / GLOBAL_POSITION_INT do not (their ``seq`` is the
+sender's time in ms, 1000 apart at 1 Hz).
+
+What a target link delivers is a :class:`TargetDatum`: wire bytes, or the values of a MAVLink
+target message that the link has parsed (and, with a key, checked the signature of).
 
 Times: the sample carries its source time in UNIX seconds; the daemon runs on a monotonic
 clock. ``wall_minus_mono_s`` (the daemon's UNIX time minus its monotonic time, read once per
@@ -24,6 +30,7 @@ import numpy as np
 
 from rmpf_link.codec.wire import BadTag, DecodeError, TargetSample, decode_sample
 from rmpf_link.estimation.types import TargetMeasurement
+from rmpf_link.mavlink.target_messages import MavlinkTargetPosition
 from rmpf_link.model.geodesy import GeoOrigin, wgs84_to_ned
 
 FUTURE_TOLERANCE_S = 0.5
@@ -40,6 +47,17 @@ REJECT_REASONS = (
     "out_of_order",
     "implausible_jump",
 )
+
+
+@dataclass(frozen=True, slots=True)
+class TargetDatum:
+    """One received target datum: exactly one of ``wire`` (bytes) and ``mavlink`` is set."""
+
+    arrival_s: float  # local arrival time on the subscriber's clock (time.monotonic by default)
+    transport: str  # the URI kind it came over
+    wire: bytes | None = None
+    mavlink: MavlinkTargetPosition | None = None
+    sender: str = ""  # "HOST:PORT" for UDP kinds, the Zenoh key expression for Zenoh
 
 
 @dataclass(frozen=True)
@@ -70,6 +88,7 @@ class TargetIntake:
     accepted: int = 0
     rejected: dict[str, int] = field(default_factory=lambda: {r: 0 for r in REJECT_REASONS})
     lost_seq: int = 0  # gaps in the sequence numbers of accepted samples (link loss estimate)
+    sequenced: bool = True  # the feed numbers its samples (False: MAVLink target messages, no loss count)
     _source: int | None = None
     _last_t: float = -math.inf
     _last_seq: int | None = None
@@ -124,7 +143,7 @@ class TargetIntake:
             allowed = self.params.max_target_speed_m_s * dt + self.params.gate_margin_m
             if jump > allowed:
                 return self._reject("implausible_jump", f"moved {jump:.1f} m in {dt:.2f} s (gate {allowed:.1f} m)", age)
-        if self._last_seq is not None and sample.seq > self._last_seq + 1:
+        if self.sequenced and self._last_seq is not None and sample.seq > self._last_seq + 1:
             self.lost_seq += sample.seq - self._last_seq - 1
         self._source = sample.source_id
         self._last_t, self._last_seq, self._last_pos = t_mono, sample.seq, pos

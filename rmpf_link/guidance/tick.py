@@ -1,5 +1,9 @@
 """The guidance tick: intake -> estimator -> state machine -> law (8) -> envelope -> ramp (no I/O).
 
+The state machine is :mod:`rmpf_link.safety.states`; the envelope, the stand-off and the
+engage ramp are the pure functions of :mod:`rmpf_link.safety.envelope`; the actuation rules
+for vehicles that turn only with way on are :mod:`rmpf_link.control.actuation`.
+
 :class:`Guidance` is driven by the loop (or a test) with explicit times on the daemon's
 monotonic clock: ``on_target_*`` as samples arrive (the estimator is updated at once, at the
 sample's source time), ``tick(now, vehicle)`` at the loop rate. It returns what to send
@@ -8,7 +12,6 @@ sample's source time), ``tick(now, vehicle)`` at the loop rate. It returns what 
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -23,11 +26,13 @@ from rmpf_link.control.params import LawParams
 from rmpf_link.control.step import StepOutput
 from rmpf_link.model.poses import VehiclePose
 from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
+from rmpf_link.safety.envelope import envelope_violation, ramp_command, standoff_command
 from rmpf_link.safety.states import STREAMING_STATES, Inputs, State, Transition, next_state
 from rmpf_link.estimation import make_estimator
 from rmpf_link.estimation.types import TargetEstimate
-from rmpf_link.model.geometry import Array, wrap_angle_rad
-from rmpf_link.model.paths import nearest_gamma, path_from_config
+from rmpf_link.model.geometry import Array
+from rmpf_link.control.factory import path_from_config
+from rmpf_link.model.paths import nearest_gamma
 
 RMS_WINDOW_S = 60.0
 
@@ -45,6 +50,13 @@ class VehicleStatus:
 
 @dataclass(frozen=True)
 class TickResult:
+    """What one tick decided: the state, what to stream (if anything) and why, for the loop and the log.
+
+    ``command`` is None whenever nothing may be streamed (a state other than ENGAGED or
+    TARGET_LOST, or no vehicle pose); ``step`` (the law's output: gamma, e_v, u_raw, u_sat)
+    is None then too. ``estimate`` is the target estimate the tick used, whatever the state.
+    """
+
     state: State
     transition: Transition | None
     command: Array | None  # u_v to send (after saturation, envelope and ramp), None: do not stream
@@ -56,7 +68,13 @@ class TickResult:
 
 
 class Guidance:
-    """State of the daemon's logic between ticks."""
+    """The daemon's guidance logic and its state between ticks; no sockets, no clock, times passed in.
+
+    It holds the target intake and estimator, the engagement state (:mod:`rmpf_link.safety.states`),
+    the law (:func:`~rmpf_link.control.factory.make_controller`) with its path, the vehicle's
+    steering class for actuation, and the counters the status and the flight log report
+    (``setpoints``, ``standoff_overrides``, ``actuation_ticks``, ``transitions``, time in each state).
+    """
 
     def __init__(self, cfg: Config, hmac_key: bytes | None = None) -> None:
         self.cfg = cfg
@@ -124,6 +142,7 @@ class Guidance:
 
     # ------------------------------------------------------------------ the tick
     def tick(self, now_s: float, vehicle: VehicleStatus) -> TickResult:
+        """One tick at ``now_s`` (the daemon's monotonic clock) with what the autopilot link knows."""
         dt = 0.0 if self._last_tick is None else max(0.0, now_s - self._last_tick)
         if self._last_tick is not None:
             self.time_in_state_s[self.state.value] += dt
@@ -134,7 +153,12 @@ class Guidance:
             self._lost_since = now_s if self._lost_since is None else self._lost_since
         else:
             self._lost_since = None
-        envelope = self._envelope(vehicle.pose, est)
+        envelope = None
+        if vehicle.pose is not None and est.status != "uninitialised":
+            s = self.cfg.safety
+            envelope = envelope_violation(
+                vehicle.pose.pos_ned_m, est.pos_ned_m, s.max_range_from_target_m, s.max_range_from_origin_m
+            )
         inputs = Inputs(
             heartbeat_fresh=vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s,
             armed=vehicle.armed,
@@ -160,7 +184,11 @@ class Guidance:
         target = est.target_state(self.n)
         step = self.controller.step(vehicle.pose, target, dt if self._engaged_at != now_s else 0.0)
         command, override, mode = self._actuate(step, vehicle.pose, est)
-        command = self._ramp(now_s, command)
+        if self._engaged_at is not None:
+            rudder = self.actuation_params if self.n == 2 and self.actuation_params.needs_way_on else None
+            command = ramp_command(
+                command, now_s - self._engaged_at, self.cfg.safety.engage_ramp_s, float(self.params.u_min[0]), rudder
+            )
         self.controller.set_last_command(command)  # the observers see the command (the rate to achieve)
         setpoint = command
         if self.n == 2 and self.actuation_params.needs_way_on:
@@ -185,22 +213,14 @@ class Guidance:
         self.controller.reset(gamma0)
         self._engaged_at = now_s
 
-    def _envelope(self, pose: VehiclePose | None, est: TargetEstimate) -> str | None:
-        if pose is None or est.status == "uninitialised":
-            return None
-        s = self.cfg.safety
-        p, q = pose.pos_ned_m, est.pos_ned_m
-        r_t = math.hypot(p[0] - q[0], p[1] - q[1])
-        if r_t > s.max_range_from_target_m:
-            return f"range from target {r_t:.0f} m > {s.max_range_from_target_m:g} m"
-        r_o = math.hypot(p[0], p[1])
-        if r_o > s.max_range_from_origin_m:
-            return f"range from origin {r_o:.0f} m > {s.max_range_from_origin_m:g} m"
-        return None
-
     def _actuate(self, step: StepOutput, pose: VehiclePose, est: TargetEstimate) -> tuple[Array, str | None, str | None]:
         """The law's saturated command, or the stand-off's, made one the vehicle can act on (planar)."""
-        u, override, bearing = self._standoff(step.u_sat, pose, est)
+        u, override, bearing = standoff_command(
+            step.u_sat, pose.pos_ned_m, pose.heading_rad, est.pos_ned_m, self.cfg.safety.min_standoff_m,
+            self.params.u_min, self.params.u_max,
+        )  # fmt: skip
+        if override is not None:
+            self.standoff_overrides += 1
         if self.n != 2:
             return u, override, None
         if bearing is None:
@@ -213,47 +233,6 @@ class Guidance:
         if a.mode != actuation.MODE_LAW:
             self.actuation_ticks[a.mode] += 1
         return np.array([a.speed_m_s, a.yaw_rate_rad_s]), override, a.mode
-
-    def _standoff(self, u: Array, pose: VehiclePose, est: TargetEstimate) -> tuple[Array, str | None, float | None]:
-        """Inside the minimum stand-off: steer away from the target instead of following the law.
-
-        Returns the command, the reason, and the direction steered to off the nose (None: the law's).
-        """
-        away = pose.pos_ned_m[:2] - est.pos_ned_m[:2]
-        dist = math.hypot(away[0], away[1])
-        if dist >= self.cfg.safety.min_standoff_m:
-            return u, None, None
-        self.standoff_overrides += 1
-        bearing = math.atan2(away[1], away[0]) if dist > 1e-6 else pose.heading_rad
-        err = wrap_angle_rad(bearing - pose.heading_rad)
-        out = u.copy()
-        lo, hi = self.params.u_min, self.params.u_max
-        out[0] = float(np.clip(hi[0] * max(0.0, math.cos(err)), lo[0], hi[0]))
-        out[-1] = float(np.clip(err, lo[-1], hi[-1]))  # yaw rate is the last channel (n = 2 and 3)
-        if out.shape[0] == 4:
-            out[1:3] = 0.0
-        return out, f"inside the {self.cfg.safety.min_standoff_m:g} m stand-off ({dist:.1f} m): steering away", err
-
-    def _ramp(self, now_s: float, u: Array) -> Array:
-        """The engage ramp: alpha = (t - t_engaged) / engage_ramp_s scales the command up from 0.
-
-        A rudder vehicle (planar) keeps the speed its turn needs, v_turn(w), and its turn rate:
-        only the speed above v_turn(w) is ramped. Ramping the turn of a vehicle that turns only
-        with way on would only delay the turn it must make (and take it farther off the path).
-        """
-        ramp = self.cfg.safety.engage_ramp_s
-        if ramp <= 0.0 or self._engaged_at is None:
-            return u
-        alpha = min(1.0, (now_s - self._engaged_at) / ramp)
-        if alpha >= 1.0:
-            return u
-        if self.n == 2 and self.actuation_params.needs_way_on:
-            v_turn = actuation.turn_speed_m_s(self.actuation_params, float(u[1]))
-            v = v_turn + alpha * max(0.0, float(u[0]) - v_turn)
-            return np.array([max(v, float(self.params.u_min[0])), float(u[1])])
-        out = alpha * u
-        out[0] = max(out[0], self.params.u_min[0])
-        return out
 
     # ------------------------------------------------------------------ summary
     def mpf_error_summary(self) -> dict[str, float | None]:

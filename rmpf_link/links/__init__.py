@@ -1,7 +1,15 @@
-"""Target links (transports) shared by the target simulator and the daemon.
+"""Target links (transports) shared by the target simulator and the daemon; the autopilot's MAVLink transport.
 
-``target_uri`` parses the URIs (pure); ``target_pub`` / ``target_sub`` open publishers and
-subscribers per transport (UDP, Zenoh peer/client, MAVLink over UDP); ``loopback`` is the same
-protocol in memory; ``zenoh_config`` builds Zenoh session configs and opens a router.
-Nothing is imported here, so parsing a URI pulls in no network library.
+``base`` holds what every target link shares (the datum, sinks, counters, the receiving half);
+``udp`` (``udp://``, ``mavlink+udp://``), ``zenoh`` (peer and client) and ``loopback`` (in memory)
+are the transports, both directions each; ``factory`` opens them by URI; ``zenoh_config`` builds
+Zenoh session configs and opens a router (``router`` is its subcommand); ``mavlink_transport``
+is the autopilot link; ``ports`` picks free loopback ports. URIs are parsed in
+:mod:`rmpf_link.codec.target_uri`, MAVLink frames decoded in :mod:`rmpf_link.mavlink`.
+Nothing is imported here, so importing one link loads no other transport's library.
+
+This is the shell: sockets, threads and Zenoh sessions live here. With :mod:`rmpf_link.mavlink`
+it is the only room that imports pymavlink, and the only one that imports zenoh. It may import
+the pipeline below it (codec, mavlink, the datum type of guidance, model, config), never the CLI;
+nothing in the pipeline imports it.
 """

@@ -1,71 +1,88 @@
-"""The daemon's side of a target link: a subscriber that hands each datum to the daemon's sink.
+"""Opening target links by URI: the sending side (the target source's) and the receiving side (the daemon's).
 
-The subscriber of :mod:`rmpf_link.links.target_sub` delivers each datum from its own thread
-(UDP reader, Zenoh callback) straight to ``sink`` (the daemon loop's
+:func:`open_subscriber` / :func:`open_publisher` pick the transport from the URI kind (UDP,
+MAVLink over UDP, Zenoh peer or client, loopback). :func:`open_target_source` opens the
+daemon's side from its config: the subscriber delivers each datum from its own thread (UDP
+reader, Zenoh callback) straight to ``sink`` (the daemon loop's
 :meth:`~rmpf_link.daemon.loop.GuidanceLoop.on_target_datum`, which fuses it under the loop's
 lock), so the estimator absorbs a sample on arrival with no queue and no wake-up in between.
-A flood is bounded by the link itself: the kernel's socket buffer (UDP) or Zenoh's.
-
-MAVLink targets (FOLLOW_TARGET / GLOBAL_POSITION_INT) carry the sender's boot-time clock, not
-UNIX time: :class:`SenderClockAnchor` maps it onto the daemon's clock at the first message
-(re-anchoring when the sender's clock jumps back, i.e. it rebooted), so ordering and
-duplicate checks still work on the sender's own timestamps.
+A flood is bounded by the link itself: the kernel's socket buffer (UDP) or Zenoh's. The Zenoh
+library is loaded only when a Zenoh link is opened.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
 from typing import Any
 
-from rmpf_link.codec.wire import FRAME_WGS84, TargetSample
+from rmpf_link.codec.target_uri import TargetUri, parse_target_uri
 from rmpf_link.config import TargetLinkConfig
-from rmpf_link.links.zenoh_config import load_overrides
-from rmpf_link.links.target_sub import MavlinkTargetPosition, Sink, TargetSubscriber, open_subscriber
-from rmpf_link.codec.target_uri import TargetUriError, parse_target_uri
-
-REBOOT_JUMP_S = 10.0
-
-__all__ = ["SenderClockAnchor", "TargetUriError", "open_target_source", "parse_target_uri", "sample_from_mavlink"]
+from rmpf_link.links.base import DEFAULT_KEY_EXPR, Clock, Clocks, Sink, TargetPublisher, TargetSubscriber
+from rmpf_link.links.loopback import DEFAULT_BUS, LoopbackBus
+from rmpf_link.links.udp import UdpPublisher, UdpSubscriber
 
 
-@dataclass
-class SenderClockAnchor:
-    """Maps a sender's millisecond clock to UNIX seconds, anchored at the first message."""
+def open_subscriber(
+    uri: str | TargetUri,
+    sink: Sink,
+    *,
+    key_expr: str = DEFAULT_KEY_EXPR,
+    key: bytes | None = None,
+    clock: Clock = time.monotonic,
+    wall_clock: Clock = time.time,
+    bus: LoopbackBus | None = None,
+    zenoh_overrides: dict[str, Any] | None = None,
+) -> TargetSubscriber:
+    """Open the receiving side of ``uri`` (the daemon's side).
 
-    offset_s: float | None = None
-    last_s: float | None = None
+    ``key`` is used by ``mavlink+udp`` (MAVLink 2 signatures required; a new signed stream may be
+    at most a minute behind ``wall_clock``); wire samples carry their HMAC inside and are checked
+    by the decoder. ``bus``: the :class:`~rmpf_link.links.loopback.LoopbackBus` for ``loopback://``
+    (default: the process-wide one).
+    """
+    u = parse_target_uri(uri) if isinstance(uri, str) else uri
+    if u.kind in ("udp", "mavlink+udp"):
+        return UdpSubscriber(u.host, u.port, sink, mavlink=u.is_mavlink, key=key, clock=clock, wall_clock=wall_clock)
+    if u.is_zenoh:
+        from rmpf_link.links.zenoh import ZenohSubscriber  # the Zenoh library only for Zenoh links
 
-    def to_unix(self, sender_ms: int, arrival_unix_s: float) -> float:
-        s = sender_ms / 1000.0
-        if self.offset_s is None or (self.last_s is not None and s < self.last_s - REBOOT_JUMP_S):
-            self.offset_s = arrival_unix_s - s
-        self.last_s = s
-        return s + self.offset_s
-
-
-def sample_from_mavlink(pos: MavlinkTargetPosition, t_unix_s: float, heading_fallback_rad: float) -> TargetSample:
-    """A WGS84 :class:`TargetSample` from a MAVLink target position (heading unknown: the fallback)."""
-    heading = pos.heading_rad if pos.heading_rad is not None else heading_fallback_rad
-    return TargetSample(
-        seq=pos.time_ms & 0xFFFFFFFF,
-        t_unix_s=t_unix_s,
-        frame=FRAME_WGS84,
-        pos=(pos.lat_deg, pos.lon_deg, pos.alt_m),
-        heading_rad=heading,
-        vel_ned_m_s=pos.vel_ned_m_s,
-        source_id=pos.system_id,
-    )
+        return ZenohSubscriber(u, sink, key_expr=key_expr, clock=clock, overrides=zenoh_overrides)
+    return (bus or DEFAULT_BUS).subscribe(u.name, sink, clock=clock, wall_clock=wall_clock)
 
 
-def open_target_source(cfg: TargetLinkConfig, clock: Any, sink: Sink, key: bytes | None = None, bus: Any = None) -> TargetSubscriber:
+def open_publisher(
+    uri: str | TargetUri,
+    *,
+    key_expr: str = DEFAULT_KEY_EXPR,
+    bus: LoopbackBus | None = None,
+    zenoh_overrides: dict[str, Any] | None = None,
+) -> TargetPublisher:
+    """Open the sending side of ``uri`` (the target source's side). ``bus`` as in :func:`open_subscriber`."""
+    u = parse_target_uri(uri) if isinstance(uri, str) else uri
+    if u.kind in ("udp", "mavlink+udp"):
+        return UdpPublisher(u.host, u.port)
+    if u.is_zenoh:
+        from rmpf_link.links.zenoh import ZenohPublisher  # the Zenoh library only for Zenoh links
+
+        return ZenohPublisher(u, key_expr, zenoh_overrides)
+    return (bus or DEFAULT_BUS).publisher(u.name)
+
+
+def open_target_source(
+    cfg: TargetLinkConfig, clock: Clocks, sink: Sink, key: bytes | None = None, bus: LoopbackBus | None = None
+) -> TargetSubscriber:
     """Open the daemon's side of ``cfg.uri``, delivering to ``sink`` on the link's own thread.
 
-    A MAVLink target link checks MAVLink 2 signatures with ``key``; ``target_link.zenoh_config_file``
-    is merged into a Zenoh session's config.
+    A MAVLink target link checks MAVLink 2 signatures with ``key`` against ``clock.wall()``;
+    ``target_link.zenoh_config_file`` is merged into a Zenoh session's config.
     """
     uri = parse_target_uri(cfg.uri)
-    overrides = load_overrides(cfg.zenoh_config_file) if cfg.zenoh_config_file else None
+    overrides = None
+    if cfg.zenoh_config_file:
+        from rmpf_link.links.zenoh_config import load_overrides  # the Zenoh library only for Zenoh links
+
+        overrides = load_overrides(cfg.zenoh_config_file)
     return open_subscriber(
-        uri, sink, key_expr=cfg.key_expr, key=key if uri.is_mavlink else None, clock=clock.monotonic, bus=bus,
-        zenoh_overrides=overrides,
+        uri, sink, key_expr=cfg.key_expr, key=key if uri.is_mavlink else None, clock=clock.monotonic,
+        wall_clock=clock.wall, bus=bus, zenoh_overrides=overrides,
     )  # fmt: skip

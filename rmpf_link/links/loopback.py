@@ -1,4 +1,4 @@
-"""In-memory target link with the publisher/subscriber protocols of ``target_pub`` / ``target_sub``.
+"""In-memory target link with the publisher/subscriber protocols of the network links (:mod:`rmpf_link.links.base`).
 
 For lockstep runs and tests: ``publish`` hands the payload to every subscriber of the same
 name synchronously, in the publisher's thread, stamped with the subscriber's clock (a
@@ -12,33 +12,24 @@ import threading
 import time
 from typing import Any
 
-from rmpf_link.links.target_sub import Clock, MavlinkDatagramParser, Sink, TargetDatum, LinkCounters
+from rmpf_link.links.base import Clock, Receiver, Sink
 
 
 class LoopbackSubscriber:
-    """Receives what loopback publishers of its name publish; ``mavlink=True`` parses MAVLink frames."""
+    """Receives what loopback publishers of its name publish, through ``receiver`` (see :meth:`LoopbackBus.subscribe`)."""
 
-    def __init__(
-        self, bus: LoopbackBus, name: str, sink: Sink, clock: Clock, mavlink: bool = False, key: bytes | None = None
-    ) -> None:
+    def __init__(self, bus: LoopbackBus, name: str, sink: Sink, clock: Clock, receiver: Receiver) -> None:
         self._bus = bus
         self.name = name
         self._sink = sink
         self._clock = clock
-        self._mavlink = MavlinkDatagramParser(key) if mavlink else None
-        self._counters = LinkCounters()
+        self._rx = receiver
 
     def deliver(self, payload: bytes) -> None:
-        arrival = self._clock()
-        self._counters.received += 1
-        if self._mavlink is None:
-            self._counters.hand_over(self._sink, TargetDatum(arrival, "loopback", wire=bytes(payload), sender=self.name))
-            return
-        for pos in self._mavlink.parse(payload, self._counters):
-            self._counters.hand_over(self._sink, TargetDatum(arrival, "loopback", mavlink=pos, sender=self.name))
+        self._rx.deliver(self._sink, bytes(payload), self._clock(), self.name)
 
     def stats(self) -> dict[str, Any]:
-        return self._counters.as_dict()
+        return self._rx.counters.as_dict()
 
     def close(self) -> None:
         self._bus.unsubscribe(self)
@@ -87,10 +78,14 @@ class LoopbackBus:
         sink: Sink,
         *,
         clock: Clock = time.monotonic,
+        wall_clock: Clock = time.time,
         mavlink: bool = False,
         key: bytes | None = None,
     ) -> LoopbackSubscriber:
-        sub = LoopbackSubscriber(self, name, sink, clock, mavlink, key)
+        """Subscribe ``sink`` to ``name``; ``mavlink=True`` parses each payload as MAVLink frames, with
+        ``key`` checking their signatures against ``wall_clock`` (as ``mavlink+udp`` does)."""
+        rx = Receiver("loopback", mavlink=mavlink, key=key, wall_clock=wall_clock)
+        sub = LoopbackSubscriber(self, name, sink, clock, rx)
         with self._lock:
             self._subs.setdefault(name, []).append(sub)
         return sub

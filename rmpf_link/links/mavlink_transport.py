@@ -13,16 +13,13 @@ import os
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink.mavutil: speak MAVLink 2 from the first frame
 os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
 
-import hashlib  # noqa: E402
-import hmac  # noqa: E402
-import types  # noqa: E402
 from collections import deque  # noqa: E402
 from typing import Iterable, Protocol  # noqa: E402
 
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
-SIGNING_EPOCH_UNIX_S = 1420070400  # MAVLink 2 signing timestamps count 10 us units from 2015-01-01
+from rmpf_link.mavlink.signing import SignatureCheck, signing_timestamp  # noqa: E402
 
 
 class MavlinkTransport(Protocol):
@@ -35,38 +32,26 @@ class MavlinkTransport(Protocol):
     def close(self) -> None: ...
 
 
-def _check_signature_first(self: mav.MAVLink, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
-    """MAVLink 2 signature check that verifies the HMAC *before* it trusts the frame's timestamp.
+def harden_signing(codec: mav.MAVLink) -> None:
+    """Make a pymavlink codec, its key set, check signatures with :class:`~rmpf_link.mavlink.signing.SignatureCheck`.
 
     pymavlink 2.4.50's ``check_signature`` stores a stream's timestamp before checking the
     signature, so one forged frame with a future timestamp and the autopilot's ids makes every
-    genuine frame after it "old" (a denial of service); the MAVLink C library verifies first.
-    Otherwise the same rules: per (link id, system, component) stream the timestamp must grow; a
-    new stream may be at most one minute behind our own clock.
+    genuine frame after it "old" (a denial of service); the MAVLink C library verifies first, as
+    the one check does. Our clock is the codec's signing timestamp (set from the UNIX time when
+    signing is set up, advanced by every frame sent and every frame accepted).
     """
-    key = self.signing.secret_key
-    digest = hashlib.sha256(bytes(key) + bytes(msgbuf[:-6])).digest()[:6]
-    if not hmac.compare_digest(digest, bytes(msgbuf[-6:])):
-        return False
-    tlow, thigh = self.mav_sign_unpacker.unpack(msgbuf[-12:-6])
-    timestamp = tlow + (thigh << 32)
-    stream = (msgbuf[-13], src_system, src_component)
-    last = self.signing.stream_timestamps.get(stream)
-    if (last is not None and timestamp <= last) or (last is None and timestamp + 6_000_000 < self.signing.timestamp):
-        return False
-    self.signing.stream_timestamps[stream] = timestamp
-    self.signing.timestamp = max(self.signing.timestamp, timestamp)
-    return True
+    check = SignatureCheck(bytes(codec.signing.secret_key))
 
+    def check_signature(msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        """pymavlink's hook; the stream's ids are read from the frame (the same header fields)."""
+        signing = codec.signing
+        if not check.accept(msgbuf, signing.timestamp):
+            return False
+        signing.timestamp = max(signing.timestamp, check.newest)
+        return True
 
-def harden_signing(codec: mav.MAVLink) -> None:
-    """Make a pymavlink codec check signatures before timestamps (see :func:`_check_signature_first`)."""
-    codec.check_signature = types.MethodType(_check_signature_first, codec)  # type: ignore[method-assign]
-
-
-def signing_timestamp(unix_s: float) -> int:
-    """A MAVLink 2 signing timestamp (10 us units since 2015-01-01) for a UNIX time."""
-    return int(max(unix_s - SIGNING_EPOCH_UNIX_S, 0.0) * 100_000)
+    codec.check_signature = check_signature  # type: ignore[method-assign]
 
 
 def _keep_frames(msgs: Iterable[mav.MAVLink_message], out: list[tuple[mav.MAVLink_message, bytes]]) -> int:

@@ -1,33 +1,17 @@
-"""``rmpf-link router [--listen LOCATOR]``: a Zenoh router through the Python API (REFERENCE section 4).
+"""The Zenoh router's locator, checked: what ``rmpf-link router`` (:mod:`rmpf_link.cli.router`) listens on.
 
-No ``zenohd`` binary is available here; a Python session opened in ``router`` mode routes for
-client sessions (``zenoh+client://LOCATOR`` on both the target source and the daemon), so a
-fleet spread over several hosts meets at one address. Scouting is off: clients name the
-router's locator explicitly. Prints ``READY router=<LOCATOR>`` (flushed) once it serves.
-Exit codes: 0 after SIGINT/SIGTERM (session closed); 2 on a bad locator, i.e. one that does
-not parse or that cannot be listened on (address in use, not local, unresolvable).
+No ``zenohd`` binary is needed: a Python session opened in ``router`` mode
+(:func:`rmpf_link.links.zenoh_config.open_router`) routes for client sessions
+(``zenoh+client://LOCATOR`` on both the target source and the daemon), so a fleet spread over
+several hosts meets at one address (docs/target-links.md). Scouting is off: clients name the
+router's locator explicitly.
 """
 
 from __future__ import annotations
 
-import argparse
-import signal
-import sys
-
 from rmpf_link.codec.target_uri import TargetUriError, parse_target_uri
-from rmpf_link.daemon.stop_signals import StopSignals
 
 DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--listen",
-        metavar="LOCATOR",
-        default=DEFAULT_LISTEN,
-        help=f"Zenoh locator to listen on, PROTOCOL/HOST:PORT (default {DEFAULT_LISTEN}); "
-        "clients use zenoh+client://LOCATOR with the router's reachable address",
-    )
 
 
 def check_locator(locator: str) -> str:
@@ -36,30 +20,3 @@ def check_locator(locator: str) -> str:
         return parse_target_uri(f"zenoh+client://{locator}").locator
     except TargetUriError as exc:
         raise ValueError(exc.reason) from None
-
-
-def run(args: argparse.Namespace) -> int:
-    try:
-        locator = check_locator(args.listen)
-    except ValueError as exc:
-        print(f"rmpf-link router: --listen {args.listen!r}: {exc}", file=sys.stderr, flush=True)
-        return 2
-    from rmpf_link.links.target_sub import LinkOpenError
-    from rmpf_link.links.zenoh_config import open_router
-
-    stop = StopSignals()
-    try:
-        try:
-            session = open_router(locator)
-        except LinkOpenError as exc:
-            print(f"rmpf-link router: --listen {locator}: cannot listen ({exc})", file=sys.stderr, flush=True)
-            return 2
-        try:
-            print(f"READY router={locator}", flush=True)
-            signum = stop.wait()
-        finally:
-            session.close()
-        print(f"rmpf-link router: stopped on {signal.Signals(signum).name}", file=sys.stderr, flush=True)
-        return 0
-    finally:
-        stop.restore()

@@ -1,4 +1,4 @@
-"""Zenoh session configurations for the target link, and a router (REFERENCE section 4).
+"""Zenoh session configurations for the target link, and a router (docs/target-links.md).
 
 Every session has multicast and gossip scouting off: it talks only to the endpoints named in
 the target URI. Peer mode: the source listens on the locator, the daemon connects (and
@@ -14,7 +14,7 @@ from typing import Any, Callable
 
 import zenoh
 
-from rmpf_link.links.target_sub import LinkOpenError
+from rmpf_link.links.base import LinkOpenError
 
 CONNECT_RETRY_MS = {"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}
 

@@ -4,7 +4,7 @@ Message objects in (:meth:`AutopilotClient.on_message`), message objects out (``
 ``setpoint``, ``statustext``, ``named_values``); the shell packs and sends them. It never
 opens a socket or reads a clock: every call takes ``now_s`` (the daemon's monotonic clock).
 
-Conventions (REFERENCE section 3):
+Conventions (docs/sitl.md, docs/deployment.md):
 - identity: MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 1 Hz HEARTBEAT;
 - ArduPilot Rover/boat: velocity + yaw-rate setpoint in BODY_NED (8), vx = v_f, vy = 0
   (Rover reads |(vx, vy)| with the sign of vx as speed in every frame), type_mask 1479;
@@ -44,6 +44,11 @@ ARM_MAGIC_FORCE = 21196
 PARAM_RETRY_S = 2.0  # unanswered PARAM_REQUEST_READs are resent this often ...
 PARAM_TIMEOUT_S = 10.0  # ... until this long after the first (names the autopilot does not have get no answer)
 STATUSTEXT_BYTES = 50
+
+Message = mav.MAVLink_message  # what the client takes in and builds (a pymavlink message object)
+SEVERITY_CRITICAL = mav.MAV_SEVERITY_CRITICAL  # STATUSTEXT severities the daemon uses
+SEVERITY_WARNING = mav.MAV_SEVERITY_WARNING
+SEVERITY_INFO = mav.MAV_SEVERITY_INFO
 
 
 @dataclass
@@ -316,6 +321,16 @@ class AutopilotClient:
         if self._boot_at_s is None:
             self._boot_at_s = now_s
         return int((now_s - self._boot_at_s) * 1000.0) & 0xFFFFFFFF
+
+
+def describe_request(msg: Message) -> str:
+    """A short name for a message the client built, for log lines: ``arm``, ``mode N`` or the message type."""
+    if msg.get_type() == "COMMAND_LONG":
+        if msg.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+            return "arm"
+        if msg.command == mav.MAV_CMD_DO_SET_MODE:
+            return f"mode {int(msg.param2)}"
+    return msg.get_type()
 
 
 def _valid(kind: str, msg: mav.MAVLink_message) -> bool:

@@ -1,8 +1,8 @@
 """The robust moving-path-following laws of Reis et al., as pure functions on arrays.
 
-Equation numbers refer to ``rmpf-paper.md``. Shapes: ``n`` = 2 (planar) or 3 (3D);
-positions and velocities (n,), rotations (n, n), body angular velocity scalar (n = 2)
-or (3,) (n = 3); the command u_v = [v_f, w] (n = 2) or [v_f, w_x, w_y, w_z] (n = 3).
+Equation numbers are the paper's (Reis, Jain, Aguiar, Sousa; docs/paper.md). Shapes: ``n`` = 2
+(planar) or 3 (3D); positions and velocities (n,), rotations (n, n), body angular velocity scalar
+(n = 2) or (3,) (n = 3); the command u_v = [v_f, w] (n = 2) or [v_f, w_x, w_y, w_z] (n = 3).
 """
 
 from __future__ import annotations

@@ -4,7 +4,8 @@ The target frame is the target's body frame: x forward, y starboard (planar) and
 z down (3D). gamma is the path variable of (3)-(5); for circles it is arc length
 (||dp/dgamma|| = 1), so gamma_dot is a speed in m/s. ``direction="ccw"`` makes
 increasing gamma run counter-clockwise seen from above: with y to starboard that is
-p = R [cos(gamma/R), -sin(gamma/R)] (REFERENCE section 5).
+p = R [cos(gamma/R), -sin(gamma/R)], the circle of Sec. IV-A (R = 20 m) in the paper scenario of
+Sec. IV-D (docs/paper.md).
 
 Every path is a small frozen dataclass with ``n`` (2 or 3), ``position(gamma)`` and
 ``tangent(gamma)`` (= dp/dgamma), both returning new float arrays of shape (n,).
@@ -14,14 +15,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from rmpf_link.model.geometry import Array
 
-if TYPE_CHECKING:
-    from rmpf_link.config.schema import PathConfig
 
 
 class Path(Protocol):
@@ -206,27 +205,6 @@ class TiltedCircle:
         a = self.phase_rad + gamma / self.radius_m
         dy = s * math.cos(a)
         return np.array([-math.sin(a), dy * math.cos(self.tilt_rad), dy * math.sin(self.tilt_rad)])
-
-
-def path_from_config(cfg: PathConfig) -> Path:
-    """Build the path a :class:`~rmpf_link.config.PathConfig` describes."""
-    t = cfg.type
-    if t == "circle":
-        return Circle(cfg.radius_m, cfg.phase_rad, cfg.direction)
-    if t == "ellipse":
-        return Ellipse(cfg.semi_major_m, cfg.semi_minor_m, cfg.phase_rad, cfg.direction)
-    if t == "lemniscate":
-        return Lemniscate(cfg.radius_m, cfg.phase_rad, cfg.direction)
-    if t == "line":
-        origin = tuple(cfg.offset_m[: len(cfg.line_direction)]) + (0.0,) * (len(cfg.line_direction) - len(cfg.offset_m))
-        return Line(origin, tuple(cfg.line_direction))
-    if t == "point":
-        return FixedPoint(tuple(cfg.offset_m))
-    if t == "helix":
-        return Helix(cfg.radius_m, cfg.climb_per_turn_m, cfg.depth_m, cfg.phase_rad, cfg.direction)
-    if t == "tilted_circle":
-        return TiltedCircle(cfg.radius_m, cfg.tilt_rad, cfg.depth_m, cfg.phase_rad, cfg.direction)
-    raise ValueError(f"unknown path type {t!r}")
 
 
 def nearest_gamma(path: Path, point_t: Array, span_m: float = 1000.0, samples: int = 4001) -> float:

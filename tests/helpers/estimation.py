@@ -17,7 +17,7 @@ from rmpf_link.estimation import TargetMeasurement, make_estimator
 from rmpf_link.model.geometry import wrap_angle_rad
 
 ESTIMATOR_TYPES = ("paper", "ct_ekf")
-MEAS_STD_POS_M = math.sqrt(0.1)  # REFERENCE section 5
+MEAS_STD_POS_M = math.sqrt(0.1)  # the paper scenario, Sec. IV-B / IV-D (docs/paper.md)
 MEAS_STD_HEADING_RAD = 0.01
 
 
@@ -57,7 +57,7 @@ class Motion:
         return self.speed_m_s * np.array([math.cos(psi), math.sin(psi)]) + np.array(self.current_ned_m_s)
 
 
-# The paper's target (REFERENCE section 5): 60 m circle about the origin, 1 m/s, counter-clockwise
+# The paper's target (Sec. IV-D, docs/paper.md): 60 m circle about the origin, 1 m/s, counter-clockwise
 # seen from above, starting at (60, 0) heading west.
 PAPER_LOITER = Motion((60.0, 0.0), -math.pi / 2, 1.0, -1.0 / 60.0)
 STRAIGHT = Motion((10.0, -5.0), math.atan2(-0.8, 0.6), 1.0, 0.0)

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from rmpf_link.config import Config
-from rmpf_link.config.schema import TargetSimConfig
+from rmpf_link.config.sim import TargetSimConfig
 from sim.cli import main as sim_main
 from sim.start_bearing import CONVERGE_WITHIN_S, CONVERGED_BELOW_M, Start, experiment_start_bearing, start_config
 from sim.trajectories import trajectory_from_config

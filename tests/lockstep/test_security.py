@@ -16,8 +16,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from rmpf_link.codec.keys import key_from_passphrase
 from rmpf_link.codec.wire import TargetSample, decode_sample, encode_sample
-from rmpf_link.links.mavlink_transport import signing_timestamp
+from rmpf_link.links.base import Receiver
+from rmpf_link.mavlink.signing import signing_timestamp
 from sim.lockstep import World
+from sim.target import TargetSimulator, encoder_from_config
 from tests.lockstep.test_faults_target import TRACK_ERR_M, config, run_ticks, sent_texts, world
 
 HOLD = 4
@@ -219,6 +221,60 @@ def test_forged_flood_cannot_steer_the_vehicle_with_a_key(keyed):
     else:  # the contrast: an unauthenticated link lets a spoofer drag the vehicle off
         assert err > 15.0
     print(f"forged flood ({'HMAC' if keyed else 'no key'}): rms true error over the last 30 s {err:.1f} m")
+
+
+# ============================================================================= MAVLink target signing, lockstep
+
+MAVLINK_TARGET = {"uri": "mavlink+udp://127.0.0.1:14600"}  # lockstep: the URI's kind matters, nothing is bound
+
+
+def recorded_follow_target(w: World, duration_s: float, hours_ago: float) -> list[bytes]:
+    """The signed FOLLOW_TARGET stream of ``w``'s target as an eavesdropper recorded it ``hours_ago``
+    (the target simulator with the same config and key: the frames a daemon then received)."""
+    sim = TargetSimulator(w.cfg.target_sim, encoder_from_config(w.cfg.target_sim, True, KEY))
+    t0_unix = w.clock.wall() - 3600.0 * hours_ago
+    frames: list[bytes] = []
+    for k in range(round(duration_s * 10) + 1):  # 0.1 s steps
+        frames += [d.payload for d in sim.advance(k / 10, t0_unix + k / 10)[1]]
+    return frames
+
+
+def test_a_signed_follow_target_stream_replayed_into_a_restarted_daemon_is_rejected_and_counted():
+    """A recorded signed FOLLOW_TARGET stream (an hour old) sent to a freshly started daemon: the
+    sender-clock anchor would make it look fresh, but every frame is a new stream more than a minute
+    behind the daemon's clock, so the link rejects it and counts it; the live signed stream is
+    followed. Replayed again once the live stream runs, the frames are older than it: rejected too."""
+    w = World(config(target_link=MAVLINK_TARGET), target_key=KEY, record=True)  # the restarted daemon
+    recorded = recorded_follow_target(w, 120.0, hours_ago=1.0)
+    at_the_time = Receiver("mavlink+udp", mavlink=True, key=KEY, wall_clock=lambda: w.clock.wall() - 3600.0)
+    assert all(at_the_time.datums(f, 0.0, "recording") for f in recorded)  # genuine, signed with the key
+    for f in recorded:
+        w.inject_to_target_link(f)
+    link, g = w.target_link.counters, w.engine.guidance
+    assert link.rejected_signature == len(recorded) == 121 and g.intake.accepted == 0
+    assert w.run_until(30.0, lambda w: w.state == "ENGAGED")
+    w.run_until(60.0)
+    for f in recorded:
+        w.inject_to_target_link(f)
+    rows = run_ticks(w, 120.0)
+    assert link.rejected_signature == 2 * len(recorded) and link.delivered == w.target.counters.delivered
+    assert g.intake.accepted + g.intake.rejected["no_origin"] == w.target.counters.delivered  # live: all signed
+    assert g.intake.rejected_total == g.intake.rejected["no_origin"] and g.intake.lost_seq == 0
+    assert w.state == "ENGAGED" and max(r.err_m for r in rows) < TRACK_ERR_M
+
+
+def test_a_follow_target_stream_without_the_key_is_rejected_and_counted():
+    """Unsigned frames (a spoofer without the key) never reach the intake; the daemon stays in standby."""
+    spoofer = World(config(target_link=MAVLINK_TARGET))  # its target: the same stream, unsigned
+    w = World(config(target_link=MAVLINK_TARGET), target_key=KEY)
+    w.target_link_up = False  # only the spoofer's frames arrive
+    while w.t_s < 20.0:
+        for d in spoofer.target.advance(w.t_s, w.clock.wall())[1]:
+            w.inject_to_target_link(d.payload)
+        w.step()
+    assert w.target_link.counters.rejected_signature == spoofer.target.samples_taken == 20
+    assert w.engine.guidance.intake.accepted == 0
+    assert w.state == "STANDBY" and w.setpoints_received == 0
 
 
 # ============================================================================= real sockets

@@ -8,8 +8,8 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from rmpf_link.config import InvalidValue
-from rmpf_link.config.schema import VehicleSimConfig
-from sim.autopilot import PX4_HOLD, PX4_MANUAL, PX4_OFFBOARD
+from rmpf_link.config.sim import VehicleSimConfig
+from sim.autopilot.px4 import PX4_HOLD, PX4_MANUAL, PX4_OFFBOARD
 from sim.vehicle import Vehicle
 from tests.protocol.test_sim_autopilot import ack_of, command, config, from_gcs, heartbeat, of_type, setpoint, texts
 

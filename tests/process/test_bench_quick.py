@@ -1,4 +1,5 @@
-"""``python -m bench --quick --json F`` runs to completion and writes every figure of issue 6 (no timing asserted)."""
+"""``python -m bench --quick --json F`` runs to completion and writes every figure of issue 6 and every
+floor of issue 12 with its ratio (no timing asserted)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import sys
 from pathlib import Path
 
 
-from bench.__main__ import GOALS, REQUIRED_KEYS
+from bench.__main__ import FLOOR_KEYS, FLOORS, GOALS, REQUIRED_KEYS
 
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -24,11 +25,33 @@ def test_quick_bench_writes_every_required_number(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     data = json.loads(out.read_text())
     assert data["errors"] == {}
-    for key in REQUIRED_KEYS:
+    for key in REQUIRED_KEYS + FLOOR_KEYS:
         assert key in data, key
-        v = data[key]
-        assert isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v), (key, v)
+        _assert_number(key, data[key])
     assert set(data["goals"]) == set(GOALS)
     assert data["meta"]["quick"] is True and data["meta"]["python"]
-    for key in REQUIRED_KEYS:
+    for key in REQUIRED_KEYS + FLOOR_KEYS:
         assert key in proc.stdout  # the table
+    # every timing goal with a floor: the floor is measured in the run and the ratio reported twice
+    assert set(FLOORS) <= set(GOALS)
+    expected_floors = {
+        "floor_sleep_loop_50hz_period_error_ms_p99", "floor_zenoh_one_way_ms_p99",
+        "floor_fleet_20_sleep_loops_10hz_period_error_ms_p99",
+    }  # fmt: skip
+    assert expected_floors <= set(FLOOR_KEYS)
+    for goal, (floor, ratio) in FLOORS.items():
+        _assert_number(ratio, data["ratios"][ratio])
+        assert data["ratios"][ratio] > 0, ratio
+        entry = data["goals"][goal]
+        assert entry["floor"] == floor and entry["floor_value"] == data[floor], goal
+        _assert_number(goal, entry["over_floor"])
+        assert ratio in proc.stdout
+    for detail in ("sleep_loop_50hz_floor_detail", "zenoh_one_way_floor_detail", "fleet_sleep_loops_floor_detail"):
+        assert data[detail]  # how each floor was taken
+    assert data["ratios"]["jitter_50hz_p99_over_floor"] == round(
+        data["loop_jitter_ms_p99_50hz"] / data["floor_sleep_loop_50hz_period_error_ms_p99"], 2
+    )
+
+
+def _assert_number(key: str, v: object) -> None:
+    assert isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v), (key, v)

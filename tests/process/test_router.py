@@ -12,7 +12,8 @@ import pytest
 from rmpf_link.cli import main as rmpf_link_main
 from rmpf_link.codec.wire import decode_sample
 from rmpf_link.links.router import check_locator
-from rmpf_link.links.target_sub import DatumQueue, open_subscriber
+from rmpf_link.links.base import DatumQueue
+from rmpf_link.links.factory import open_subscriber
 from rmpf_link.links.zenoh_config import client_connect, open_session
 from tests.helpers.procs import Proc, free_port
 

@@ -18,7 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from rmpf_link.codec.keys import key_from_passphrase, write_key_file
 from rmpf_link.codec.wire import TargetSample, encode_sample
-from rmpf_link.links.mavlink_transport import signing_timestamp
+from rmpf_link.mavlink.signing import signing_timestamp
 from tests.helpers.procs import Proc, free_port, wait_for
 from tests.lockstep.test_faults_target import BOAT
 from tests.lockstep.test_security import ARM, HOLD, WRONG, codec, is_signed
@@ -163,8 +163,8 @@ def pki(tmp_path_factory) -> Path:
 def zenoh_exchange(pub_uri: str, sub_uri: str, wait_s: float) -> int:
     """Publish through rmpf_link's target publisher until rmpf_link's subscriber gets a sample (or
     ``wait_s`` passes); the number of samples received."""
-    from rmpf_link.links.publish import open_publisher
-    from rmpf_link.links.target_sub import DatumQueue, open_subscriber
+    from rmpf_link.links.base import DatumQueue
+    from rmpf_link.links.factory import open_publisher, open_subscriber
 
     pub = open_publisher(pub_uri)
     q = DatumQueue(maxlen=100)
@@ -218,8 +218,8 @@ def test_zenoh_access_control_by_certificate_name(pki, tmp_path, allowed_cn, del
     from rmpf_link.config import TargetLinkConfig
     from rmpf_link.daemon.clock import SystemClock
     from rmpf_link.links import zenoh_config as zc
+    from rmpf_link.links.base import DatumQueue
     from rmpf_link.links.factory import open_target_source
-    from rmpf_link.links.target_sub import DatumQueue
 
     port = free_port(socket.SOCK_STREAM)
     listen = (f"tls/localhost:{port}#listen_private_key_file={pki / 'server_key.pem'};"

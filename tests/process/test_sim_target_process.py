@@ -24,13 +24,16 @@ import pytest
 from rmpf_link.codec.keys import write_key_file
 from rmpf_link.codec.wire import cov_to_matrix, decode_sample
 from rmpf_link.config import TargetSimConfig
-from rmpf_link.config.schema import ChannelConfig
+from rmpf_link.config.sim import ChannelConfig
 from rmpf_link.model.geodesy import GeoOrigin, wgs84_to_ned
 from rmpf_link.model.geometry import wrap_angle_rad
 from rmpf_link.links import zenoh_config
 from rmpf_link.links.loopback import LoopbackBus
 from rmpf_link.links.ports import free_tcp_port
-from rmpf_link.links.target_sub import DatumQueue, TargetDatum, UdpSubscriber, open_subscriber
+from rmpf_link.guidance.intake import TargetDatum
+from rmpf_link.links.base import DatumQueue
+from rmpf_link.links.factory import open_subscriber
+from rmpf_link.links.udp import UdpSubscriber
 from sim.target import TargetSimulator, encoder_from_config, wire_encoder
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -12,12 +12,18 @@ from rmpf_link.config import config_from_dict
 from rmpf_link.daemon.clock import SimClock
 from rmpf_link.guidance.engine import DaemonEngine
 from rmpf_link.daemon.loop import MAX_WAIT_S, GuidanceLoop
+from rmpf_link.guidance.intake import TargetDatum
 from rmpf_link.links.mavlink_transport import loopback_pair
-from rmpf_link.links.target_sub import TargetDatum
+from rmpf_link.mavlink.target_messages import MavlinkTargetPosition
+from rmpf_link.model.geodesy import GeoOrigin, ned_to_wgs84, wgs84_to_ned
+
+ORIGIN = GeoOrigin(41.1850, -8.7040, 0.0)
+MAVLINK_TARGET = "mavlink+udp://127.0.0.1:14600"  # the kind matters here; nothing is bound
 
 
-def make_loop(rate_hz: float):
-    cfg = config_from_dict({"daemon": {"rate_hz": rate_hz}})
+def make_loop(rate_hz: float, target_uri: str | None = None):
+    sections = {"daemon": {"rate_hz": rate_hz}} | ({"target_link": {"uri": target_uri}} if target_uri else {})
+    cfg = config_from_dict(sections)
     clock = SimClock()
     companion, autopilot = loopback_pair()
     waits: list[float] = []
@@ -80,3 +86,30 @@ def test_a_target_datum_is_fused_on_the_thread_that_received_it_before_any_tick(
     assert g.intake.accepted == 1 and g.estimator.counters["fused"] == 1 and loop.stats.ticks == 0
     est = g.estimator.estimate(clock.monotonic())
     assert est.status == "tracking" and est.pos_ned_m[:2].tolist() == [10.0, 20.0]
+
+
+def test_mavlink_target_datums_are_anchored_to_the_daemon_clock_and_count_no_losses():
+    """FOLLOW_TARGET at 1 Hz: the sender's ms clock (its 'seq') moves by 1000 per sample, none lost."""
+    loop, clock, autopilot, _ = make_loop(10.0, MAVLINK_TARGET)
+    autopilot.send(mav.MAVLink_gps_global_origin_message(int(ORIGIN.lat_deg * 1e7), int(ORIGIN.lon_deg * 1e7), 0))
+    clock.advance(1.0)
+    loop.pump()
+    lat, lon, alt = ned_to_wgs84((10.0, 20.0, 0.0), ORIGIN)
+    for k in range(5):
+        pos = MavlinkTargetPosition("FOLLOW_TARGET", 2, 1, 600_000 + 1000 * k, lat, lon, alt, None, 0.5, 9)
+        loop.on_target_datum(TargetDatum(clock.monotonic(), "mavlink+udp", mavlink=pos))
+        clock.advance(1.0)
+    g = loop.engine.guidance
+    assert g.intake.accepted == 5 and g.intake.rejected_total == 0 and g.intake.lost_seq == 0
+    est = g.estimator.estimate(clock.monotonic() - 1.0)
+    assert est.pos_ned_m[:2] == pytest.approx(wgs84_to_ned(lat, lon, alt, ORIGIN)[:2], abs=0.05)
+    assert est.age_s == pytest.approx(0.0, abs=1e-6)  # anchored at the first arrival, 1 s apart since
+
+
+def test_the_wire_format_still_counts_its_sequence_gaps():
+    loop, clock, _, _ = make_loop(10.0)
+    for seq in (1, 2, 5):
+        payload = encode_sample(TargetSample(seq, clock.wall(), "ned", (10.0, 20.0 + seq, 0.0), 0.5))
+        loop.on_target_datum(TargetDatum(clock.monotonic(), "udp", wire=payload))
+        clock.advance(1.0)
+    assert loop.engine.guidance.intake.accepted == 3 and loop.engine.guidance.intake.lost_seq == 2

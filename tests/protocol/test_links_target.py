@@ -12,22 +12,16 @@ from hypothesis import strategies as st
 from rmpf_link.codec.wire import TargetSample, decode_sample, encode_sample
 from rmpf_link.config import ConfigError, config_from_dict
 from rmpf_link.model.geodesy import GeoOrigin, ned_to_wgs84, wgs84_to_ned
+from rmpf_link.codec.target_uri import ALLOWED_FORMS, TargetUriError, parse_target_uri
+from rmpf_link.guidance.intake import TargetDatum
 from rmpf_link.links import zenoh_config
+from rmpf_link.links.base import DatumQueue, LinkOpenError
+from rmpf_link.links.factory import open_publisher, open_subscriber
 from rmpf_link.links.loopback import LoopbackBus
 from rmpf_link.links.ports import free_tcp_port
-from rmpf_link.links.publish import MavlinkTargetEncoder, UdpPublisher, ZenohPublisher, open_publisher
-from rmpf_link.links.target_sub import (
-    EST_ATT_RATES,
-    EST_POS,
-    EST_VEL,
-    DatumQueue,
-    LinkOpenError,
-    TargetDatum,
-    UdpSubscriber,
-    ZenohSubscriber,
-    open_subscriber,
-)
-from rmpf_link.codec.target_uri import ALLOWED_FORMS, TargetUriError, parse_target_uri
+from rmpf_link.links.udp import UdpPublisher, UdpSubscriber
+from rmpf_link.links.zenoh import ZenohPublisher, ZenohSubscriber
+from rmpf_link.mavlink.target_messages import EST_ATT_RATES, EST_POS, EST_VEL, MavlinkTargetEncoder
 
 DEADLINE_S = 5.0
 KEY = bytes(range(32))
@@ -325,7 +319,7 @@ def test_mavlink_global_position_int_garbage_and_other_messages():
 
 def test_mavlink_signing_required_with_a_key():
     q = DatumQueue(8)
-    sub = UdpSubscriber("127.0.0.1", 0, q, mavlink=True, key=KEY)
+    sub = UdpSubscriber("127.0.0.1", 0, q, mavlink=True, key=KEY, wall_clock=lambda: 1.7e9)
     pub = UdpPublisher("127.0.0.1", sub.port)
     try:
         pub.publish(MavlinkTargetEncoder(2, 1).follow_target(1, 41.0, -8.0, 0.0, 0.0))  # unsigned
@@ -345,6 +339,37 @@ def test_mavlink_signing_required_with_a_key():
     finally:
         pub.close()
         sub.close()
+
+
+def test_a_recorded_signed_stream_is_refused_by_a_restarted_link():
+    """A signed FOLLOW_TARGET stream recorded from the air, sent to a link opened (a daemon restarted)
+    more than a minute after it: every frame is a new stream too old to trust. Sent to a link whose
+    clock is that of the recording, the same frames are accepted: they are genuine."""
+    enc = MavlinkTargetEncoder(2, 1, key=KEY)
+    recorded = [enc.follow_target(1000 * k, 41.0, -8.0, 0.0, 0.0, t_unix_s=1.7e9 + k) for k in range(10)]
+    for wall_s, accepted in ((1.7e9 + 9.0 + 61.0, 0), (1.7e9, 10)):
+        got: list[TargetDatum] = []
+        done = threading.Event()
+
+        def sink(d: TargetDatum) -> None:
+            got.append(d)
+            if d.mavlink is not None and d.mavlink.system_id == 3:
+                done.set()
+
+        sub = UdpSubscriber("127.0.0.1", 0, sink, mavlink=True, key=KEY, wall_clock=lambda w=wall_s: w)
+        pub = UdpPublisher("127.0.0.1", sub.port)
+        try:
+            for frame in recorded:
+                pub.publish(frame)
+            # a live frame of another source last: when it is delivered, every frame before it was seen
+            pub.publish(MavlinkTargetEncoder(3, 1, key=KEY).follow_target(0, 41.0, -8.0, 0.0, 0.0, t_unix_s=wall_s))
+            assert done.wait(DEADLINE_S)
+            stats = sub.stats()
+            assert (stats["delivered"], stats["rejected_signature"]) == (accepted + 1, len(recorded) - accepted)
+            assert [d.mavlink.time_ms for d in got[:-1]] == [1000 * k for k in range(accepted)]  # type: ignore[union-attr]
+        finally:
+            pub.close()
+            sub.close()
 
 
 # ----------------------------------------------------------------------------- Zenoh

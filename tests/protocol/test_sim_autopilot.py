@@ -8,9 +8,9 @@ import math
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from rmpf_link.config.schema import VehicleSimConfig
+from rmpf_link.config.sim import VehicleSimConfig
 from rmpf_link.model.geodesy import GeoOrigin, ned_to_wgs84
-from sim.autopilot import PX4_HOLD, PX4_MANUAL, PX4_OFFBOARD
+from sim.autopilot.px4 import PX4_HOLD, PX4_MANUAL, PX4_OFFBOARD
 from sim.vehicle import Vehicle
 
 GCS = (255, 190)

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from rmpf_link.config.schema import VehicleSimConfig
+from rmpf_link.config.sim import VehicleSimConfig
 from sim.vehicle import Vehicle
 from tests.protocol.test_sim_autopilot import GCS, _Sink, command, config, from_gcs, heartbeat, of_type
 

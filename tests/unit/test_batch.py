@@ -1,16 +1,22 @@
-"""The batched Monte Carlo gives the numbers of the scalar ``sim.scenario.run`` (short scenarios, a few seeds)."""
+"""The batched Monte Carlo gives the numbers of the scalar ``sim.scenario.run`` (short scenarios, a few seeds),
+and the planar kernel over numpy (``sim.batch.NUMPY_OPS``) gives, run by run, the scalar kernel's numbers."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rmpf_link.config import Config
+from rmpf_link.control.params import LawParams
+from rmpf_link.control.planar import SCALAR_OPS, FastState, path_evaluator, planar_law, planar_step
+from rmpf_link.model.paths import Circle, Ellipse, FixedPoint, Lemniscate, Line
 from sim import scenario
-from sim.batch import ieee_remainder_2pi, run_batch, run_vectorised, vectorisable, wrap
+from sim.batch import NUMPY_OPS, ieee_remainder_2pi, run_batch, run_vectorised, vectorisable, wrap
 from sim.scenario import Scenario
 
 SHORT = Scenario(duration_s=100.0, settle_s=30.0)
@@ -68,3 +74,56 @@ def test_wrap_matches_geometry(a):
     from rmpf_link.model.geometry import wrap_angle_rad
 
     assert wrap(np.array([a]))[0] == wrap_angle_rad(a)
+
+
+# ----------------------------------------------------------------------------- the one kernel over numpy
+
+_KERNEL_PATHS = {
+    "circle": Circle(20.0),
+    "circle_cw": Circle(15.0, 1.1, "cw"),
+    "ellipse": Ellipse(25.0, 15.0, 0.3),
+    "lemniscate": Lemniscate(20.0, -0.4, "cw"),
+    "line": Line((3.0, -2.0), (1.0, 2.0)),
+    "point": FixedPoint((-20.0, 5.0)),
+}
+
+
+@given(
+    law=st.sampled_from(scenario.CONTROLLERS),
+    g_err=st.sampled_from(["sat", "smooth_dead_zone"]),
+    path=st.sampled_from(sorted(_KERNEL_PATHS)),
+    seed=st.integers(0, 2**32 - 1),
+    ticks=st.integers(1, 4),
+)
+@settings(max_examples=60, deadline=None)
+def test_kernel_over_numpy_ops_equals_the_scalar_kernel_per_run(law, g_err, path, seed, ticks):
+    """planar_step over NUMPY_OPS on N runs at once gives, run by run, planar_step over the scalar ops."""
+    params = LawParams.from_config(replace(Config().controller, law=law, g_err=g_err))
+    pl = planar_law(params)
+    n = 7
+    rng = np.random.default_rng(seed)
+    ev_np, ev = path_evaluator(_KERNEL_PATHS[path], NUMPY_OPS), path_evaluator(_KERNEL_PATHS[path])
+    batch = FastState(rng.uniform(-200.0, 200.0, n))
+    scalar = [FastState(float(g)) for g in batch.gamma]
+    for k in range(ticks):
+        psi, tpsi = rng.uniform(-7.0, 7.0, n), rng.uniform(-7.0, 7.0, n)
+        x = (rng.uniform(-300, 300, n), rng.uniform(-300, 300, n), np.cos(psi), np.sin(psi),
+             rng.uniform(-300, 300, n), rng.uniform(-300, 300, n), np.cos(tpsi), np.sin(tpsi),
+             rng.uniform(-3, 3, n), rng.uniform(-3, 3, n), rng.uniform(-0.2, 0.2, n))  # fmt: skip
+        dt = 0.0 if k == 0 else 0.1
+        batch, out = planar_step(pl, ev_np, batch, *x, dt, NUMPY_OPS)
+        for i in range(n):
+            scalar[i], o = planar_step(pl, ev, scalar[i], *(float(v[i]) for v in x), dt)
+            for name, got in zip(o._fields, out):
+                assert np.broadcast_to(got, (n,))[i] == pytest.approx(getattr(o, name), rel=1e-12, abs=1e-12), (k, i, name)
+    for i in range(n):
+        for name, got in zip(scalar[i]._fields, batch):
+            assert np.broadcast_to(got, (n,))[i] == pytest.approx(getattr(scalar[i], name), rel=1e-12, abs=1e-12), name
+
+
+@given(st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([-0.6, 0.6, 2.5, -1.0, 0.0, -0.0])))
+@settings(max_examples=300, deadline=None)
+def test_saturate_over_numpy_equals_the_scalar_one(x):
+    for lo, hi in ((-1.0, 2.5), (-0.6, 0.6), (0.6, 2.5)):
+        got = NUMPY_OPS.saturate(np.array([x]), lo, hi)[0]
+        assert got == SCALAR_OPS.saturate(x, lo, hi) == min(max(0.0 if math.isnan(x) else x, lo), hi)

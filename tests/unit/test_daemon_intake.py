@@ -44,6 +44,15 @@ def test_duplicate_out_of_order_stale_future_rejected_and_counted():
     assert it.lost_seq == 2  # seq 6 and 7 never accepted
 
 
+def test_a_feed_without_sequence_numbers_counts_no_losses_but_still_rejects_duplicates():
+    """MAVLink target messages: ``seq`` is the sender's time in ms, 1000 apart at 1 Hz."""
+    it = TargetIntake(IntakeParams(), sequenced=False)
+    for k in range(5):
+        assert it.accept_sample(sample(600_000 + 1000 * k, 100.0 + k), 100.1 + k, OFFSET).reason == "accepted"
+    assert it.accept_sample(sample(604_000, 104.0), 104.2, OFFSET).reason == "duplicate"
+    assert it.accepted == 5 and it.lost_seq == 0
+
+
 def test_jump_gate_widens_with_time_so_the_target_is_reacquired():
     it = TargetIntake(IntakeParams(max_target_speed_m_s=5.0, gate_margin_m=10.0))
     assert feed(it, sample(1, 0.0, pos=(0.0, 0.0, 0.0)), 0.0).reason == "accepted"

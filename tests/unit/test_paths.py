@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rmpf_link.config import PathConfig
-from rmpf_link.model.paths import Circle, Ellipse, FixedPoint, Helix, Lemniscate, Line, TiltedCircle, path_from_config
+from rmpf_link.control.factory import path_from_config
+from rmpf_link.model.paths import Circle, Ellipse, FixedPoint, Helix, Lemniscate, Line, TiltedCircle
 
 PATHS = [
     Circle(20.0),
@@ -41,7 +42,7 @@ def test_tangent_is_derivative(path, gamma):
 
 
 def test_paper_circle_is_ccw_seen_from_above():
-    """REFERENCE section 5: p = R [cos(g/R), -sin(g/R)] with y to starboard runs counter-clockwise."""
+    """The circle of Sec. IV-A with y to starboard (docs/paper.md): p = R [cos(g/R), -sin(g/R)] runs counter-clockwise."""
     c = Circle(20.0)
     assert np.allclose(c.position(0.0), [20.0, 0.0])
     assert np.allclose(c.position(20.0 * math.pi / 2), [0.0, -20.0])  # a quarter turn: to port

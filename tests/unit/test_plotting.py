@@ -10,17 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rmpf_link.analysis.plotting import plot_error_comparison, plot_log
+from rmpf_link.analysis.series import TRUTH_NAME, Limits, series_from_ticks, state_spans
+from rmpf_link.cli.plot import add_arguments, run
 from rmpf_link.daemon.flightlog import FLIGHT_LOG_NAME, FlightLog
-from rmpf_link.analysis.plotting import (
-    TRUTH_NAME,
-    Limits,
-    add_arguments,
-    plot_error_comparison,
-    plot_log,
-    run,
-    series_from_ticks,
-    state_spans,
-)
 
 FIGURES = {
     "trajectories.png",

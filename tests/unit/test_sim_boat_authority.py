@@ -7,12 +7,11 @@ r * min(|v| / boat_full_authority_speed_m_s, boat_authority_max) = r * min(v / 1
 
 from __future__ import annotations
 
-import math
-
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rmpf_link.model.geometry import wrap_angle_rad
 from sim.plants import Disturbance, PlanarCommand, PlanarParams, PlanarState, step_planar
 from tests.protocol.test_sim_autopilot import MASK_VEL_YAW_RATE, config, ready_guided, setpoint
 
@@ -48,7 +47,7 @@ def achieved_yaw_rate(speed_m_s: float, yaw_rate_rad_s: float) -> float:
         v.advance(t)
         heading = v.truth().heading_rad
         if previous is not None:
-            turned += (heading - previous + math.pi) % (2.0 * math.pi) - math.pi
+            turned += wrap_angle_rad(heading - previous)
         if t >= t0 + SETTLE_S - 1e-9:
             previous = heading
     return turned / MEASURE_S

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rmpf_link.config import ConfigError, config_from_dict
-from rmpf_link.config.schema import ChannelConfig
+from rmpf_link.config.sim import ChannelConfig
 from sim.channel import Channel, Delivery, DeliveryQueue, gilbert_transition_probs, range_loss_probability
 
 

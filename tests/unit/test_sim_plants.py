@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rmpf_link.model.geometry import wrap_angle_rad
 from sim.plants import (
     Disturbance,
     DisturbanceParams,
@@ -41,10 +42,6 @@ def run_planar(p: PlanarParams, x: PlanarState, u: PlanarCommand, d: Disturbance
     return x
 
 
-def wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def test_straight_line_with_current() -> None:
     psi, v = 0.7, 1.5
     d = Disturbance(0.1, -0.2)
@@ -63,7 +60,7 @@ def test_circle_at_constant_turn_rate(params: PlanarParams) -> None:
     x = run_planar(params, PlanarState(0.0, 0.0, psi0, v, r), PlanarCommand(v, r), d, t)
     assert x.north_m == pytest.approx(v / r * (math.sin(psi0 + r * t) - math.sin(psi0)) + 0.05 * t, abs=1e-7)
     assert x.east_m == pytest.approx(-v / r * (math.cos(psi0 + r * t) - math.cos(psi0)) + 0.1 * t, abs=1e-7)
-    assert wrap(x.heading_rad - (psi0 + r * t)) == pytest.approx(0.0, abs=1e-9)
+    assert wrap_angle_rad(x.heading_rad - (psi0 + r * t)) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_boat_cannot_yaw_at_zero_speed_and_drifts_with_the_current() -> None:
@@ -77,7 +74,7 @@ def test_boat_cannot_yaw_at_zero_speed_and_drifts_with_the_current() -> None:
 def test_unicycle_turns_on_the_spot() -> None:
     x = run_planar(UNICYCLE, PlanarState(0.0, 0.0, 0.0, 0.0, 0.0), PlanarCommand(0.0, 0.5), Disturbance(), 10.0)
     expected = 0.5 * (10.0 - 0.5 * (1.0 - math.exp(-10.0 / 0.5)))  # integral of the lagged rate
-    assert x.heading_rad == pytest.approx(wrap(expected), abs=1e-6)
+    assert x.heading_rad == pytest.approx(wrap_angle_rad(expected), abs=1e-6)
     assert (x.north_m, x.east_m) == (0.0, 0.0)
 
 

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from rmpf_link.config import ConfigError, TargetSimConfig, config_from_dict
 from rmpf_link.model.geometry import wrap_angle_rad
-from sim.trajectories import (
+from sim.trajectories import trajectory_from_config
+from sim.trajectories.closed_form import (
     ExactLoiter,
     Segment,
     SegmentTrajectory,
@@ -20,9 +21,8 @@ from sim.trajectories import (
     sharp_turns,
     stop_and_go,
     straight,
-    trajectory_from_config,
-    vector_field_loiter,
 )
+from sim.trajectories.steered import vector_field_loiter
 
 R = 60.0
 

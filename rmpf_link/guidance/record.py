@@ -1,0 +1,76 @@
+"""The flight-log record of a guidance tick: one JSON object per tick (docs/flight-log.md).
+
+What the tick saw and did: state, the vehicle's status, the target estimate, the law's terms
+(gamma and its rate, the errors, u before and after saturation, actuation, the sent setpoint,
+the disturbance estimates, p_d) and the intake's counters. Finite numbers are rounded to 1e-6,
+non-finite ones written as None (JSON has no NaN); nothing here reads a clock or does I/O.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from rmpf_link.guidance.tick import TickResult, VehicleStatus
+
+
+def tick_record(now_s: float, vehicle: VehicleStatus, r: TickResult, link: dict[str, int]) -> dict[str, Any]:
+    """The flight-log record of a tick at ``now_s``: ``link`` is the target intake's counters at that tick."""
+    est = r.estimate
+    rec: dict[str, Any] = {
+        "t": round(now_s, 6),
+        "state": r.state.value,
+        "armed": vehicle.armed,
+        "guided": vehicle.guided,
+        "hb_age_s": _num(vehicle.heartbeat_age_s),
+        "pose_age_s": _num(vehicle.pose_age_s),
+        "target": {"status": est.status, "age_s": _num(est.age_s)}
+        if est.status == "uninitialised"
+        else {
+            "status": est.status,
+            "age_s": _num(est.age_s),
+            "pos_ned_m": _vec(est.pos_ned_m),
+            "heading_rad": _num(est.heading_rad),
+            "vel_ned_m_s": _vec(est.vel_ned_m_s),
+            "yaw_rate_rad_s": _num(est.yaw_rate_rad_s),
+            "cov_diag": _vec(np.diag(est.cov)) if est.cov.size else [],
+        },
+        "link": link,
+    }
+    if vehicle.pose is not None:
+        rec["vehicle"] = {"pos_ned_m": _vec(vehicle.pose.pos_ned_m), "heading_rad": _num(vehicle.pose.heading_rad)}
+    if r.step is not None:
+        s = r.step
+        rec["mpf"] = {
+            "gamma": _num(s.gamma),
+            "gamma_dot": _num(s.gamma_dot),
+            "g_err": _num(s.g_err),
+            "eta": _num(s.eta),
+            "e_v": _vec(s.e_v),
+            "e_norm_m": _num(s.e_norm_m),
+            "u_raw": _vec(s.u_raw),
+            "u_sat": _vec(s.u_sat),
+            "u_act": _vec(r.command) if r.command is not None else None,
+            "u_sent": _vec(r.setpoint) if r.setpoint is not None else None,
+            "actuation": r.actuation,
+            "w_v": _vec(s.w_v),
+            "d_hat_body": _vec(s.d_hat_body),
+            "d_v_hat_ned_m_s": _vec(s.d_v_hat_ned_m_s),
+            "d_w_hat_rad_s": _num(s.d_w_hat_rad_s),
+            "p_d_ned_m": _vec(s.p_d_ned_m),
+        }
+    if r.override:
+        rec["override"] = r.override
+    if r.transition is not None:
+        rec["transition"] = {"from": r.transition.old.value, "to": r.transition.new.value, "reason": r.transition.reason}
+    return rec
+
+
+def _num(x: float) -> float | None:
+    x = float(x)
+    return round(x, 6) if x - x == 0.0 else None  # x - x is nan for nan and +-inf
+
+
+def _vec(a: np.ndarray) -> list[float | None]:
+    return [round(x, 6) if x - x == 0.0 else None for x in np.asarray(a, dtype=float).ravel().tolist()]
