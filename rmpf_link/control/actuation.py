@@ -41,7 +41,6 @@ from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
 SteeringClass = Literal["rudder", "pivot", "holonomic"]
-STEERING_CLASSES: tuple[SteeringClass, ...] = ("rudder", "pivot", "holonomic")
 
 BEHIND_ENTER_RAD = 0.5 * math.pi  # desired direction more than this off the nose: turn behind
 BEHIND_EXIT_RAD = math.pi / 3.0  # ... until it is back within this (hysteresis on leaving)

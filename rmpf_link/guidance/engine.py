@@ -209,12 +209,12 @@ class DaemonEngine:
             self._hold_down_m = float(c.view.pos_ned_m[2])  # the height it was engaged at
             lines.append(f"holding the height it was engaged at: {-self._hold_down_m:.2f} m up (z {self._hold_down_m:.2f} m)")
         standing_by = result.state == State.STANDBY and result.estimate.status != "uninitialised" and self.refusal is None
-        if standing_by and c.dialect == "px4" and vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s:
+        if standing_by and c.dialect == "px4" and self._fresh(vehicle):
             # PX4 enters OFFBOARD only while a setpoint stream exists: stop setpoints (ignored outside
             # OFFBOARD) let a pilot hand over, and auto-engage switch, at any time
             messages.append(c.zero_setpoint(now_s, float(c.view.pos_ned_m[2]) if holds_height else None))
         if self._engage_allowed and standing_by:
-            if now_s >= self._next_engage_s and vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s:
+            if now_s >= self._next_engage_s and self._fresh(vehicle):
                 reqs = c.engage_requests()
                 if reqs:
                     messages.extend(reqs)
@@ -233,6 +233,10 @@ class DaemonEngine:
         link = {"accepted": self.guidance.intake.accepted, "rejected": self.guidance.intake.rejected_total,
                 "lost_seq": self.guidance.intake.lost_seq}  # fmt: skip
         return TickOutput(messages, result, lines, functools.partial(tick_record, now_s, vehicle, result, link))
+
+    def _fresh(self, vehicle: VehicleStatus) -> bool:
+        """The autopilot's HEARTBEAT is recent enough to act on (``autopilot_link.heartbeat_timeout_s``)."""
+        return vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s
 
     def _setpoint(self, u: np.ndarray, pose: VehiclePose, now_s: float) -> Message:
         """The setpoint message, with the height hold of a holonomic vehicle in planar mode."""
@@ -280,7 +284,7 @@ class DaemonEngine:
         """A vehicle this daemon armed, showing another mode before its first ENGAGED tick, is disarmed."""
         if not (self._armed_by_us and not self._ever_engaged and vehicle.armed and not vehicle.guided):
             return
-        if vehicle.heartbeat_age_s > self.cfg.autopilot_link.heartbeat_timeout_s:
+        if not self._fresh(vehicle):
             return
         self._armed_by_us = False
         self._engage_allowed = False
@@ -304,7 +308,7 @@ class DaemonEngine:
         messages.extend(self.client.statustexts(f"RMPF target rejected: {counts}", SEVERITY_WARNING))
 
     def _auto_engage_rules(self, now_s: float, vehicle: VehicleStatus, lines: list[str]) -> None:
-        fresh = vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s
+        fresh = self._fresh(vehicle)
         if not fresh:
             return
         if not self._seen_vehicle:

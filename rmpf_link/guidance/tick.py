@@ -17,22 +17,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rmpf_link.control import actuation
-from rmpf_link.control.actuation import ActuationParams, SteeringClass
 from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
-from rmpf_link.control.factory import make_controller
+from rmpf_link.control import actuation
+from rmpf_link.control.actuation import ActuationParams, SteeringClass
+from rmpf_link.control.factory import make_controller, path_from_config
 from rmpf_link.control.params import LawParams
 from rmpf_link.control.step import StepOutput
-from rmpf_link.model.poses import VehiclePose
-from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
-from rmpf_link.safety.envelope import envelope_violation, ramp_command, standoff_command
-from rmpf_link.safety.states import STREAMING_STATES, Inputs, State, Transition, next_state
 from rmpf_link.estimation import make_estimator
 from rmpf_link.estimation.types import TargetEstimate
+from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
 from rmpf_link.model.geometry import Array
-from rmpf_link.control.factory import path_from_config
 from rmpf_link.model.paths import nearest_gamma
+from rmpf_link.model.poses import VehiclePose
+from rmpf_link.safety.envelope import envelope_violation, ramp_command, standoff_command
+from rmpf_link.safety.states import STREAMING_STATES, Inputs, State, Transition, next_state
 
 RMS_WINDOW_S = 60.0
 
@@ -184,14 +183,15 @@ class Guidance:
         target = est.target_state(self.n)
         step = self.controller.step(vehicle.pose, target, dt if self._engaged_at != now_s else 0.0)
         command, override, mode = self._actuate(step, vehicle.pose, est)
-        if self._engaged_at is not None:
-            rudder = self.actuation_params if self.n == 2 and self.actuation_params.needs_way_on else None
-            command = ramp_command(
-                command, now_s - self._engaged_at, self.cfg.safety.engage_ramp_s, float(self.params.u_min[0]), rudder
-            )
+        planar_rudder = self.n == 2 and self.actuation_params.needs_way_on
+        assert self._engaged_at is not None  # set when the streaming state was entered
+        command = ramp_command(
+            command, now_s - self._engaged_at, self.cfg.safety.engage_ramp_s, float(self.params.u_min[0]),
+            self.actuation_params if planar_rudder else None,
+        )  # fmt: skip
         self.controller.set_last_command(command)  # the observers see the command (the rate to achieve)
         setpoint = command
-        if self.n == 2 and self.actuation_params.needs_way_on:
+        if planar_rudder:  # rule 3: the yaw-rate setpoint scheduled by the speed (pivot/holonomic: r = w)
             setpoint = command.copy()
             setpoint[1] = actuation.yaw_rate_setpoint(self.actuation_params, float(command[0]), float(command[1]))
         self.setpoints += 1
