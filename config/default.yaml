@@ -91,13 +91,15 @@ daemon:
   start_gamma: nearest
   pose_timeout_s: 1.0
   engage_retry_s: 2.0
-  body_frame_3d: integrated
+  body_frame_3d: upright
 vehicle:
   steering: auto
   full_authority_speed_m_s: 1.0
   steerage_speed_m_s: 0.5
   height_gain_1_s: 0.5
   vertical_speed_max_m_s: 1.0
+  heading_gain_1_s: 1.0
+  heading_hold_speed_m_s: 0.1
 vehicle_sim:
   plant: boat
   dialect: ardupilot
@@ -128,6 +130,7 @@ vehicle_sim:
   nav_ready_s: 3.0
   guided_ready_s: 0.0
   arm_requires_position: true
+  fs_pilot_input: 2
   wp_speed_m_s: 2.5
   guided_timeout_s: 3.0
   timeout_action: hold_position

@@ -1,11 +1,12 @@
-"""``rmpf-sim experiment {paper,loss,outage,current,start-bearing}``: Sec. IV-D in lockstep, and beyond it.
+"""``rmpf-sim experiment {paper,loss,outage,current,start-bearing,3d}``: Sec. IV-D in lockstep, and beyond it.
 
 ``paper`` runs nominal MPF, RMPF-FOSM and RMPF-FOSM-DO, each with the paper's estimator and
 the improved one (the coordinated-turn EKF), over seeds 0..N-1, in the scenario of
 :mod:`sim.scenario`, and writes per configuration the mean RMS and maximum MPF error and the
 chattering of both commands (JSON) plus Fig. 9-like plots. ``loss``, ``outage`` and
 ``current`` sweep link loss, a minutes-long outage and the current speed; ``start-bearing``
-(:mod:`sim.start_bearing`) starts the default daemon from every bearing at two distances.
+(:mod:`sim.start_bearing`) starts the default daemon from every bearing at two distances;
+``3d`` (:mod:`sim.experiment_3d`) flies an ROV on a helix and a tilted circle.
 Runs are spread over the machine's cores (processes; each run is independent and seeded, so
 results do not depend on the worker count).
 """
@@ -24,17 +25,17 @@ from typing import Any
 
 import numpy as np
 
-from sim import scenario, start_bearing
+from sim import experiment_3d, scenario, start_bearing
 from sim.scenario import CONTROLLERS, ESTIMATORS, RunResult, Scenario
 
 IMPROVED = ESTIMATORS["improved"]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("name", choices=["paper", "loss", "outage", "current", "start-bearing"], help="which experiment")
+    p.add_argument("name", choices=["paper", "loss", "outage", "current", "start-bearing", "3d"], help="which experiment")
     p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per configuration (default 3)")
     p.add_argument(
-        "--duration", type=float, default=None, help="simulated seconds per run (default 900; outage 1500; start-bearing 600)"
+        "--duration", type=float, default=None, help="simulated seconds per run (default 900; outage 1500; start-bearing and 3d 600)"
     )
     p.add_argument("--json", help="write the results here (JSON)")
     p.add_argument("--out", help="write plots (PNG) into this folder")
@@ -148,6 +149,8 @@ EXPERIMENTS = {"paper": experiment_paper, "loss": experiment_loss, "outage": exp
 def run(args: argparse.Namespace) -> int:
     if args.name == "start-bearing":
         return start_bearing.run(args)
+    if args.name == "3d":
+        return experiment_3d.run(args)
     if args.seeds < 1:
         print("error: --seeds must be >= 1", file=sys.stderr)
         return 2

@@ -321,7 +321,7 @@ class DaemonConfig:
     start_gamma: Literal["nearest", "zero"] = "nearest"  # gamma when engaging: nearest path point, or 0 (the paper)
     pose_timeout_s: float = 1.0  # vehicle pose older than this: stop streaming (telemetry gap)
     engage_retry_s: float = 2.0  # --auto-engage: resend arm / mode requests this often until the heartbeat agrees
-    body_frame_3d: Literal["integrated", "attitude"] = "integrated"  # n = 3: R_v integrated from w, or from ATTITUDE
+    body_frame_3d: Literal["upright", "attitude"] = "upright"  # n = 3: R_v = Rz(psi) Ry(theta) carried by the daemon, or from ATTITUDE
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.rate_hz <= 200.0:
@@ -343,6 +343,8 @@ class VehicleConfig:
     steerage_speed_m_s: float = 0.5  # rudder: the least speed whenever turning needs way on (authority in reserve)
     height_gain_1_s: float = 0.5  # holonomic, planar, ArduPilot: vz = gain (z_engaged - z), the height hold
     vertical_speed_max_m_s: float = 1.0  # ... clipped to this
+    heading_gain_1_s: float = 1.0  # 3D: the heading-rate command's gain on the heading error (docs/3d.md)
+    heading_hold_speed_m_s: float = 0.1  # 3D: below this commanded horizontal speed the heading is held
 
     def __post_init__(self) -> None:
         positive("full_authority_speed_m_s", self.full_authority_speed_m_s)
@@ -355,6 +357,8 @@ class VehicleConfig:
             )
         positive("height_gain_1_s", self.height_gain_1_s)
         positive("vertical_speed_max_m_s", self.vertical_speed_max_m_s)
+        non_negative("heading_gain_1_s", self.heading_gain_1_s)
+        non_negative("heading_hold_speed_m_s", self.heading_hold_speed_m_s)
 
 
 # ----------------------------------------------------------------------------- root
@@ -395,4 +399,24 @@ class Config:
                 "vehicle.steering",
                 self.vehicle.steering,
                 "3D (epsilon_m with 3 values) needs a vehicle that can turn at any speed: expected auto, pivot or holonomic",
+            )
+        if self.controller.n == 3:
+            self._check_3d()
+
+    def _check_3d(self) -> None:
+        """3D flies the upright frame of docs/3d.md: epsilon along the body x axis, a NED-velocity setpoint."""
+        e = self.controller.epsilon_m
+        if not (e[0] > 0.0 and e[1] == 0.0 and e[2] == 0.0):
+            raise InvalidValue(
+                "controller.epsilon_m",
+                list(e),
+                "3D needs the controlled point straight ahead, [e1, 0, 0] with e1 > 0: the upright body frame "
+                "has no roll of its own, and only then does the roll rate not move the point (docs/3d.md)",
+            )
+        if self.autopilot_link.dialect == "ardupilot":
+            raise InvalidValue(
+                "autopilot_link.dialect",
+                self.autopilot_link.dialect,
+                "3D needs a NED-velocity setpoint, but the ardupilot dialect sends a body-frame forward speed "
+                "(BODY_NED, no vertical speed): set ned_velocity for ArduSub or ArduCopter, px4 for PX4 (docs/3d.md)",
             )

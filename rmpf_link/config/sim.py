@@ -56,6 +56,7 @@ class VehicleSimConfig:
     nav_ready_s: float = 3.0  # arming and position modes refused until then (EKF/GPS start-up)
     guided_ready_s: float = 0.0  # position modes (GUIDED, OFFBOARD, ...) also refused until then after boot
     arm_requires_position: bool = True  # False: arming needs no position (ArduSub arms in MANUAL without one)
+    fs_pilot_input: int = 2  # ned3d (ArduSub): FS_PILOT_INPUT, 0 off, 1 warn, 2 disarm 3 s after the last MANUAL_CONTROL
     wp_speed_m_s: float = 2.5  # ArduPilot WP_SPEED: cap on setpoint speed
     guided_timeout_s: float = 3.0  # ArduPilot GUID_TIMEOUT
     timeout_action: Literal["hold_position", "stop"] = "hold_position"  # after the guided timeout
@@ -106,6 +107,8 @@ class VehicleSimConfig:
             non_negative(name, getattr(self, name))
         if not 0.0 < self.boat_authority_max <= 1.0:
             raise InvalidValue("boat_authority_max", self.boat_authority_max, "expected a fraction in (0, 1]")
+        if self.fs_pilot_input not in (0, 1, 2):
+            raise InvalidValue("fs_pilot_input", self.fs_pilot_input, "expected 0 (off), 1 (warn) or 2 (disarm), as ArduSub's FS_PILOT_INPUT")
         rates = ("heartbeat_rate_hz", "position_rate_hz", "attitude_rate_hz", "sys_status_rate_hz", "vfr_hud_rate_hz")
         for name in rates:
             rate = getattr(self, name)

@@ -11,6 +11,17 @@ Two figures per channel of u_v:
   speed up to its bounds and a disturbance up to d_max opposing the motion: the forward speed
   ||dp_d/dt|| + d_max and the turn rate of the direction of dp_d/dt. A limit below it
   *cannot* hold the path there: that is the warning raised when the config is loaded.
+
+In 3D the rates are those of the upright body frame of docs/3d.md, whose x axis follows the
+direction t = v / ||v|| of v = dp_d/dt: its rate dt/dt = a_perp / ||v|| (a_perp the part of the
+acceleration normal to v) splits into w_z = (dt/dt) . R_v e2 (turning, e2 horizontal) and
+w_y = -(dt/dt) . R_v e3 (pitching). Both are bounded by ||a_perp|| / ||v||, finite wherever
+the path moves, also where its horizontal speed is zero (e.g. a vertical stretch); the frame
+never asks for a roll rate, so the roll demand is 0. Where the path point is slow the frame need
+not follow its direction at all: the law holds the point with the lateral rates w = v_perp / e1
+of (7)-(8) (epsilon = [e1, 0, 0]), never more than ||v|| / e1, so each rate demand is
+min(|w_y or w_z|, ||v|| / e1). Where p_d nearly stops (a target moving against the path at
+the path's speed) its direction turns arbitrarily fast, yet nothing needs to turn that fast.
 """
 
 from __future__ import annotations
@@ -74,31 +85,55 @@ def channel_reports(
     row_norms = np.linalg.norm(params.delta_pinv, axis=1)
     remark = row_norms * bound_sum
 
-    # Steady state: the target frame moves at v_t (in its own body frame, any heading) and turns at w_t.
-    speed_demand, turn_demand = 0.0, 0.0
+    # Steady state: the target frame moves at v_t (in its own body frame, any heading; at rest or at
+    # its top speed) and turns at w_t.
+    speed_demand, turn_demand, pitch_demand = 0.0, 0.0, 0.0
     omegas = (-target_yaw_rate_max_rad_s, 0.0, target_yaw_rate_max_rad_s)
+    headings = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
+    motions = [(0.0, 0.0)] + [(target_speed_max_m_s, float(a)) for a in headings]
     for w_t in omegas:
         w_vec = w_t if n == 2 else np.array([0.0, 0.0, w_t])
         s = skew(w_vec, n)
-        for ang in np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False):
+        for v_t, ang in motions:
             v_body = np.zeros(n)
-            v_body[0], v_body[1] = math.cos(ang), math.sin(ang)
-            v_body *= target_speed_max_m_s
+            v_body[0], v_body[1] = v_t * math.cos(ang), v_t * math.sin(ang)
             # velocity and acceleration of p_d in the target frame's axes (inertial rates)
             vel = v_body + tan * gd + pos @ s.T
             accel = s @ v_body + acc * gd * gd + 2.0 * (tan * gd) @ s.T + pos @ (s @ s).T
             speed = np.linalg.norm(vel, axis=1)
             speed_demand = max(speed_demand, float(np.max(speed)) + d_max_m_s)
-            # turn rate of the velocity direction (planar projection), plus the frame's own rotation
-            cross = vel[:, 0] * accel[:, 1] - vel[:, 1] * accel[:, 0]
-            planar = np.maximum(vel[:, 0] ** 2 + vel[:, 1] ** 2, 1e-12)
             moving = speed > max(params.u_min[0], 1e-3)
-            if np.any(moving):
-                turn_demand = max(turn_demand, float(np.max(np.abs(cross[moving] / planar[moving]))))
+            if not np.any(moving):
+                continue
+            if n == 2:  # turn rate of the velocity direction
+                cross = vel[:, 0] * accel[:, 1] - vel[:, 1] * accel[:, 0]
+                turn_demand = max(turn_demand, float(np.max(np.abs(cross[moving] / speed[moving] ** 2))))
+            else:
+                w_y, w_z = _upright_rates(vel[moving], accel[moving])
+                lateral = speed[moving] / float(params.epsilon_m[0])
+                pitch_demand = max(pitch_demand, float(np.max(np.minimum(np.abs(w_y), lateral))))
+                turn_demand = max(turn_demand, float(np.max(np.minimum(np.abs(w_z), lateral))))
     names = ["speed_m_s", "yaw_rate_rad_s"] if n == 2 else ["speed_m_s", "roll_rate_rad_s", "pitch_rate_rad_s", "yaw_rate_rad_s"]
     limits = [max(abs(params.u_min[i]), abs(params.u_max[i])) for i in range(len(names))]
-    demands = [speed_demand] + ([turn_demand] if n == 2 else [0.0, 0.0, turn_demand])
+    demands = [speed_demand] + ([turn_demand] if n == 2 else [0.0, pitch_demand, turn_demand])
     return [ChannelReport(nm, lim, float(rb), dm) for nm, lim, rb, dm in zip(names, limits, remark, demands)]
+
+
+def _upright_rates(vel: np.ndarray, accel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(w_y, w_z) of the upright frame whose x axis follows ``vel`` (rows), given ``accel`` (module docstring)."""
+    speed = np.linalg.norm(vel, axis=1)
+    t = vel / speed[:, None]
+    t_dot = (accel - np.sum(accel * t, axis=1)[:, None] * t) / speed[:, None]
+    horizontal = np.hypot(vel[:, 0], vel[:, 1])
+    psi = np.arctan2(vel[:, 1], vel[:, 0])
+    theta = np.arctan2(-vel[:, 2], horizontal)
+    e2 = np.stack([-np.sin(psi), np.cos(psi), np.zeros_like(psi)], axis=1)
+    e3 = np.stack([np.sin(theta) * np.cos(psi), np.sin(theta) * np.sin(psi), np.cos(theta)], axis=1)
+    w_z = np.sum(t_dot * e2, axis=1)
+    w_y = -np.sum(t_dot * e3, axis=1)
+    vertical = horizontal < 1e-6 * speed  # heading undefined: either rate may take all of it
+    bound = np.linalg.norm(t_dot, axis=1)
+    return np.where(vertical, bound, w_y), np.where(vertical, bound, w_z)
 
 
 def check_config(cfg: Config, source: str = "<config>") -> list[ChannelReport]:

@@ -21,7 +21,7 @@ import numpy as np
 
 from rmpf_link.control.params import LawParams
 from rmpf_link.model import laws
-from rmpf_link.model.geometry import Array, so3_exp
+from rmpf_link.model.geometry import Array
 from rmpf_link.model.observers import ObserverState, observer_init, rotational_step, translational_step
 from rmpf_link.model.paths import Path
 from rmpf_link.model.poses import TargetState, VehiclePose
@@ -81,9 +81,9 @@ def _observer_update(params: LawParams, state: ControllerState, pose: VehiclePos
             obs.heading_hat_rad, obs.d_w_hat_rad_s, float(u[1]), pose.heading_rad, params.observer_rotational, dt
         )
         return ObserverState(p_hat, d_v, psi_hat, d_w)
-    # 3D: translational observer only (d_w is not observed; see docs/library.md)
-    rot_mid = state.last_rot @ so3_exp(0.5 * dt * u[1:4])
-    vel = rot_mid[:, 0] * float(u[0])
+    # 3D: translational observer only (d_w is not observed; see docs/library.md), driven by the
+    # velocity the setpoint asked for over the interval, v_f R_v e1 with the frame it was sent with
+    vel = state.last_rot[:, 0] * float(u[0])
     p_hat, d_v = translational_step(
         obs.pos_hat_ned_m, obs.d_v_hat_ned_m_s, vel, pose.pos_ned_m, params.observer_translational, dt
     )

@@ -36,12 +36,15 @@ then at most every ``REJECTION_REPORT_PERIOD_S``, a log line and a STATUSTEXT (W
 count by reason since the last report and the last reason's detail (e.g. a clock skew shows as
 ``future``, a spoofer without the key as ``bad_tag``).
 
-3D (n = 3): a vehicle that tracks a NED velocity and a yaw rate (ROV, copter) stays level, so
-its ATTITUDE cannot give the law's body frame. With ``daemon.body_frame_3d: integrated`` (the
-default) the daemon integrates R_v itself from the commanded body rates, R_v <- R_v exp(S(w) h),
-starting level at the vehicle's heading when it engages, and sends v_f R_v e1 with w_z; the
-position always comes from LOCAL_POSITION_NED. ``attitude`` takes R_v from ATTITUDE instead
-(a vehicle that really pitches and rolls as the law asks).
+3D (n = 3), docs/3d.md: a vehicle that tracks a NED velocity and a heading rate (ROV, copter)
+holds its own pitch and roll near zero, so its ATTITUDE cannot be the law's body frame. With
+``daemon.body_frame_3d: upright`` (the default) the daemon carries R_v = Rz(psi) Ry(theta)
+itself (:mod:`rmpf_link.control.frame3d`): level at the vehicle's heading when it engages, then
+advanced by the law's w_y, w_z, so it never rolls. It sends the NED velocity v_f R_v e1 and an
+earth-frame heading rate that turns the vehicle's nose to that velocity's horizontal direction
+(held while that speed is small); the position always comes from LOCAL_POSITION_NED, the
+vehicle's heading (logged, and fed back) from ATTITUDE. ``attitude`` takes R_v from ATTITUDE
+instead (a vehicle that really pitches and rolls as the law asks), and sends w_z as the rate.
 """
 
 from __future__ import annotations
@@ -56,6 +59,7 @@ import numpy as np
 from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
+from rmpf_link.control import frame3d
 from rmpf_link.control import steering as steering_id
 from rmpf_link.guidance.intake import TargetDatum, Verdict
 from rmpf_link.guidance.record import tick_record
@@ -69,11 +73,11 @@ from rmpf_link.mavlink.autopilot_client import (
     describe_request,
 )
 from rmpf_link.mavlink.target_messages import SenderClockAnchor, sample_from_mavlink
-from rmpf_link.model.geometry import orthonormalize, rot_z, so3_exp
 from rmpf_link.model.poses import VehiclePose
 from rmpf_link.safety.states import STREAMING_STATES, State
 
 NAMED_VALUE_PERIOD_S = 1.0
+PILOT_INPUT_PARAM = "FS_PILOT_INPUT"
 REJECTION_REPORT_PERIOD_S = 10.0
 
 
@@ -121,8 +125,14 @@ class DaemonEngine:
         self._seen_vehicle = False
         self.engage_requests_sent = 0
         self._pending_lines: list[str] = []
-        self._integrate_3d = cfg.controller.n == 3 and cfg.daemon.body_frame_3d == "integrated"
-        self._rot_v: np.ndarray | None = None  # the integrated 3D body frame while streaming
+        self._upright_3d = cfg.controller.n == 3 and cfg.daemon.body_frame_3d == "upright"
+        self._frame: frame3d.UprightFrame | None = None  # the law's 3D body frame while streaming
+        self._heading_ref_rad: float | None = None  # 3D: the heading the vehicle is steered to
+        v = cfg.vehicle
+        self._heading_params = frame3d.HeadingParams(
+            v.heading_gain_1_s, v.heading_hold_speed_m_s, cfg.controller.limits.yaw_rate_max_rad_s
+        )
+        self.last_heading_command: frame3d.HeadingCommand | None = None
         self._reported_rejections = dict(self.guidance.intake.rejected)
         self._next_rejection_report_s = -math.inf
         self._last_rejection: Verdict | None = None
@@ -132,6 +142,7 @@ class DaemonEngine:
         self._armed_by_us = False  # an arm command was sent and the vehicle has not been engaged since
         self.disarms_sent = 0
         self._hold_down_m: float | None = None  # holonomic, planar: the z (NED) to hold while streaming
+        self.pilot_input_failsafe: str | None = None  # ArduSub's FS_PILOT_INPUT: off, warn, disarm, unknown
 
     # ------------------------------------------------------------------ inputs
     def on_mavlink(self, msg: Message, now_s: float) -> None:
@@ -175,11 +186,12 @@ class DaemonEngine:
     def vehicle_status(self, now_s: float) -> VehicleStatus:
         c = self.client
         pose = c.pose()
-        if self._integrate_3d and pose is not None:
-            if self._rot_v is None or self.guidance.state not in STREAMING_STATES:
-                self._rot_v = rot_z(c.view.attitude_rpy_rad[2])  # level, at the vehicle's heading
-            pose = VehiclePose(pose.pos_ned_m, self._rot_v)
-        return VehicleStatus(c.heartbeat_age_s(now_s), c.view.armed, c.guided, pose, c.pose_age_s(now_s))
+        heading = c.view.attitude_rpy_rad[2] if c.view.attitude_rpy_rad is not None else None
+        if self._upright_3d and pose is not None:
+            if self._frame is None or self.guidance.state not in STREAMING_STATES:
+                self._frame = frame3d.UprightFrame(pose.heading_rad)  # level, at the vehicle's heading
+            pose = VehiclePose(pose.pos_ned_m, self._frame.rot())
+        return VehicleStatus(c.heartbeat_age_s(now_s), c.view.armed, c.guided, pose, c.pose_age_s(now_s), heading)
 
     def tick(self, now_s: float) -> TickOutput:
         c = self.client
@@ -187,6 +199,7 @@ class DaemonEngine:
         lines, self._pending_lines = self._pending_lines, []
         vehicle = self.vehicle_status(now_s)
         self._identify(now_s, messages, lines)
+        self._check_pilot_input_failsafe(now_s, messages, lines)
         self._auto_engage_rules(now_s, vehicle, lines)
         self._disarm_if_armed_outside_guided(vehicle, messages, lines)
         result = self.guidance.tick(now_s, vehicle)
@@ -222,25 +235,40 @@ class DaemonEngine:
                     self._armed_by_us |= any(describe_request(m) == "arm" for m in reqs)
                     lines.append("auto-engage: requesting " + ", ".join(describe_request(m) for m in reqs))
                 self._next_engage_s = now_s + self.cfg.daemon.engage_retry_s
-        if result.setpoint is not None and vehicle.pose is not None:
-            messages.append(self._setpoint(result.setpoint, vehicle.pose, now_s))
-            if self._integrate_3d:
+        self.last_heading_command = None
+        if result.setpoint is None:
+            self._heading_ref_rad = None
+        elif vehicle.pose is not None:
+            messages.append(self._setpoint(result.setpoint, vehicle, now_s))
+            if self._upright_3d and self._frame is not None and result.command is not None:
                 h = 1.0 / self.cfg.daemon.rate_hz
-                self._rot_v = orthonormalize(vehicle.pose.rot @ so3_exp(result.command[1:4] * h))
+                self._frame = frame3d.advance(self._frame, float(result.command[2]), float(result.command[3]), h)
         if result.step is not None and now_s >= self._next_named_s:
             messages.extend(c.named_values(now_s, {"rmpf_err": result.step.e_norm_m, "rmpf_gdot": result.step.gamma_dot}))
             self._next_named_s = now_s + NAMED_VALUE_PERIOD_S
         link = {"accepted": self.guidance.intake.accepted, "rejected": self.guidance.intake.rejected_total,
                 "lost_seq": self.guidance.intake.lost_seq}  # fmt: skip
-        return TickOutput(messages, result, lines, functools.partial(tick_record, now_s, vehicle, result, link))
+        record = functools.partial(tick_record, now_s, vehicle, result, link, self.last_heading_command)
+        return TickOutput(messages, result, lines, record)
 
     def _fresh(self, vehicle: VehicleStatus) -> bool:
         """The autopilot's HEARTBEAT is recent enough to act on (``autopilot_link.heartbeat_timeout_s``)."""
         return vehicle.heartbeat_age_s <= self.cfg.autopilot_link.heartbeat_timeout_s
 
-    def _setpoint(self, u: np.ndarray, pose: VehiclePose, now_s: float) -> Message:
-        """The setpoint message, with the height hold of a holonomic vehicle in planar mode."""
-        c, hold = self.client, self._hold_down_m
+    def _setpoint(self, u: np.ndarray, vehicle: VehicleStatus, now_s: float) -> Message:
+        """The setpoint message: 3D with the heading command, planar with a holonomic vehicle's height hold."""
+        c, hold, pose = self.client, self._hold_down_m, vehicle.pose
+        assert pose is not None
+        if self._upright_3d and self._frame is not None:
+            vel = float(u[0]) * pose.rot[:, 0]
+            ref = self._heading_ref_rad
+            cmd = frame3d.heading_command(
+                self._heading_params, vel, self._frame.heading_rate_rad_s(float(u[3])), vehicle.heading_rad,
+                ref if ref is not None else (vehicle.heading_rad if vehicle.heading_rad is not None else pose.heading_rad),
+            )  # fmt: skip
+            self._heading_ref_rad = cmd.reference_rad
+            self.last_heading_command = cmd
+            return c.setpoint(u, pose, now_s, yaw_rate_rad_s=cmd.rate_rad_s)
         if hold is None:
             return c.setpoint(u, pose, now_s)
         if c.dialect == "px4":
@@ -277,6 +305,36 @@ class DaemonEngine:
         self.guidance.set_steering(d.steering)
         lines.append(f"steering {d.steering}: {d.reason}")
         messages.extend(self.client.statustexts(f"RMPF steering {d.steering}: {d.reason}", SEVERITY_INFO))
+
+    def _check_pilot_input_failsafe(self, now_s: float, messages: list[Message], lines: list[str]) -> None:
+        """ArduSub: read FS_PILOT_INPUT once and say what it means under this daemon (docs/3d.md).
+
+        ArduSub disarms (2, its default) or warns (1) 3 s after the last pilot input, in GUIDED
+        too: the daemon sends no MANUAL_CONTROL, so a ground station with a joystick must, or the
+        parameter must be changed. The daemon does not change it: that is the operator's call.
+        """
+        c = self.client
+        if self.pilot_input_failsafe is not None or not c.is_ardusub:
+            return
+        value = c.view.params.get(PILOT_INPUT_PARAM)
+        if value is None:
+            c.request_params((PILOT_INPUT_PARAM,))
+            if c.params_done(now_s):
+                self.pilot_input_failsafe = "unknown"
+                lines.append(f"warning: {PILOT_INPUT_PARAM} could not be read; ArduSub disarms 3 s after the last pilot input by default")
+            return
+        action = int(value)
+        self.pilot_input_failsafe = {0: "off", 1: "warn"}.get(action, "disarm")
+        if action == 0:
+            lines.append(f"{PILOT_INPUT_PARAM} 0: the pilot-input failsafe is off")
+            return
+        what = "disarms" if self.pilot_input_failsafe == "disarm" else "warns"
+        text = (
+            f"{PILOT_INPUT_PARAM} {action}: ArduSub {what} 3 s after the last pilot input, also in GUIDED; "
+            "keep a joystick ground station connected (MANUAL_CONTROL) or set it to 0"
+        )
+        lines.append(f"warning: {text}")
+        messages.extend(c.statustexts(f"RMPF {text}", SEVERITY_WARNING))
 
     def _disarm_if_armed_outside_guided(
         self, vehicle: VehicleStatus, messages: list[Message], lines: list[str]
@@ -336,5 +394,6 @@ class DaemonEngine:
             "steering": {"class": g.steering, "reason": self.steering_decision.reason, "refused": self.refusal},
             "actuation_ticks": dict(g.actuation_ticks),
             "disarms_sent": self.disarms_sent,
+            "pilot_input_failsafe": self.pilot_input_failsafe,
             "autopilot": {"dialect": self.client.dialect, **self.client.counters},
         }

@@ -12,11 +12,23 @@ from typing import Any
 
 import numpy as np
 
+from rmpf_link.control.frame3d import HeadingCommand, frame_angles
 from rmpf_link.guidance.tick import TickResult, VehicleStatus
 
 
-def tick_record(now_s: float, vehicle: VehicleStatus, r: TickResult, link: dict[str, int]) -> dict[str, Any]:
-    """The flight-log record of a tick at ``now_s``: ``link`` is the target intake's counters at that tick."""
+def tick_record(
+    now_s: float,
+    vehicle: VehicleStatus,
+    r: TickResult,
+    link: dict[str, int],
+    heading_cmd: HeadingCommand | None = None,
+) -> dict[str, Any]:
+    """The flight-log record of a tick at ``now_s``: ``link`` is the target intake's counters at that tick.
+
+    ``vehicle.heading_rad`` is the vehicle's own heading (ATTITUDE); ``law_frame`` the roll, pitch
+    and heading of the body frame the law used (in 3D the daemon's upright frame, docs/3d.md);
+    ``heading_cmd`` the 3D heading-rate command sent with the setpoint.
+    """
     est = r.estimate
     rec: dict[str, Any] = {
         "t": round(now_s, 6),
@@ -39,7 +51,11 @@ def tick_record(now_s: float, vehicle: VehicleStatus, r: TickResult, link: dict[
         "link": link,
     }
     if vehicle.pose is not None:
-        rec["vehicle"] = {"pos_ned_m": _vec(vehicle.pose.pos_ned_m), "heading_rad": _num(vehicle.pose.heading_rad)}
+        pose = vehicle.pose
+        heading = vehicle.heading_rad if vehicle.heading_rad is not None else pose.heading_rad
+        rec["vehicle"] = {"pos_ned_m": _vec(pose.pos_ned_m), "heading_rad": _num(heading)}
+        roll, pitch, psi = frame_angles(pose.rot) if pose.rot.shape == (3, 3) else (0.0, 0.0, pose.heading_rad)
+        rec["law_frame"] = {"roll_rad": _num(roll), "pitch_rad": _num(pitch), "heading_rad": _num(psi)}
     if r.step is not None:
         s = r.step
         rec["mpf"] = {
@@ -59,6 +75,12 @@ def tick_record(now_s: float, vehicle: VehicleStatus, r: TickResult, link: dict[
             "d_v_hat_ned_m_s": _vec(s.d_v_hat_ned_m_s),
             "d_w_hat_rad_s": _num(s.d_w_hat_rad_s),
             "p_d_ned_m": _vec(s.p_d_ned_m),
+        }
+    if heading_cmd is not None:
+        rec["heading_cmd"] = {
+            "reference_rad": _num(heading_cmd.reference_rad),
+            "rate_rad_s": _num(heading_cmd.rate_rad_s),
+            "holding": heading_cmd.holding,
         }
     if r.override:
         rec["override"] = r.override

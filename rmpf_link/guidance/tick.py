@@ -30,7 +30,7 @@ from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
 from rmpf_link.model.geometry import Array
 from rmpf_link.model.paths import nearest_gamma
 from rmpf_link.model.poses import VehiclePose
-from rmpf_link.safety.envelope import envelope_violation, ramp_command, standoff_command
+from rmpf_link.safety.envelope import envelope_violation, ramp_command, standoff_command, standoff_command_3d
 from rmpf_link.safety.states import STREAMING_STATES, Inputs, State, Transition, next_state
 
 RMS_WINDOW_S = 60.0
@@ -43,8 +43,9 @@ class VehicleStatus:
     heartbeat_age_s: float
     armed: bool
     guided: bool
-    pose: VehiclePose | None
+    pose: VehiclePose | None  # what the law uses: position, and the body frame (3D: the upright frame)
     pose_age_s: float
+    heading_rad: float | None = None  # the vehicle's own heading (ATTITUDE yaw), None before any ATTITUDE
 
 
 @dataclass(frozen=True)
@@ -215,14 +216,18 @@ class Guidance:
 
     def _actuate(self, step: StepOutput, pose: VehiclePose, est: TargetEstimate) -> tuple[Array, str | None, str | None]:
         """The law's saturated command, or the stand-off's, made one the vehicle can act on (planar)."""
+        lim = self.cfg.safety.min_standoff_m
+        if self.n == 3:
+            u3, override3 = standoff_command_3d(
+                step.u_sat, pose.pos_ned_m, pose.rot, est.pos_ned_m, lim, self.params.u_min, self.params.u_max
+            )
+            self.standoff_overrides += override3 is not None
+            return u3, override3, None
         u, override, bearing = standoff_command(
-            step.u_sat, pose.pos_ned_m, pose.heading_rad, est.pos_ned_m, self.cfg.safety.min_standoff_m,
-            self.params.u_min, self.params.u_max,
-        )  # fmt: skip
+            step.u_sat, pose.pos_ned_m, pose.heading_rad, est.pos_ned_m, lim, self.params.u_min, self.params.u_max
+        )
         if override is not None:
             self.standoff_overrides += 1
-        if self.n != 2:
-            return u, override, None
         if bearing is None:
             eps = self.params.epsilon_m
             speed, bearing = actuation.desired_velocity(float(step.u_raw[0]), float(step.u_raw[1]), float(eps[0]), float(eps[1]))

@@ -208,8 +208,14 @@ class AutopilotClient:
         return out
 
     def request_params(self, names: tuple[str, ...]) -> None:
-        """Read these parameters (PARAM_REQUEST_READ from the next ``poll``, resent until answered or timed out)."""
-        self._wanted_params = names
+        """Read these parameters too (PARAM_REQUEST_READ from the next ``poll``, resent until answered or timed out)."""
+        self._wanted_params = tuple(dict.fromkeys(self._wanted_params + names))
+
+    @property
+    def is_ardusub(self) -> bool:
+        """The autopilot is ArduSub (ArduPilot on a MAV_TYPE_SUBMARINE)."""
+        v = self.view
+        return v.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA and v.mav_type == mav.MAV_TYPE_SUBMARINE
 
     def params_done(self, now_s: float) -> bool:
         """Every wanted parameter has been answered, or ``PARAM_TIMEOUT_S`` has passed since the first request.
@@ -259,14 +265,23 @@ class AutopilotClient:
         return self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 0)
 
     def setpoint(
-        self, u: Array, pose: VehiclePose, now_s: float, vz_m_s: float = 0.0, z_m: float | None = None
+        self,
+        u: Array,
+        pose: VehiclePose,
+        now_s: float,
+        vz_m_s: float = 0.0,
+        z_m: float | None = None,
+        yaw_rate_rad_s: float | None = None,
     ) -> mav.MAVLink_set_position_target_local_ned_message:
         """SET_POSITION_TARGET_LOCAL_NED velocity + yaw rate for command u_v in this autopilot's frame.
 
         Planar commands carry ``vz_m_s`` as the vertical velocity; ``z_m`` (NED down) also sends
-        the z position (type_mask 1475), which PX4 holds with its own position loop.
+        the z position (type_mask 1475), which PX4 holds with its own position loop. The yaw rate
+        (an earth-frame heading rate for every autopilot here) is u_v's last channel unless
+        ``yaw_rate_rad_s`` is given (3D: the heading command of docs/3d.md).
         """
-        v_f, yaw_rate = float(u[0]), float(u[-1])
+        v_f = float(u[0])
+        yaw_rate = float(u[-1]) if yaw_rate_rad_s is None else float(yaw_rate_rad_s)
         if self.dialect == "ardupilot":
             frame, vel = FRAME_BODY_NED, (v_f, 0.0, vz_m_s)
         else:

@@ -5,13 +5,16 @@ The guidance tick (:mod:`rmpf_link.guidance.tick`) applies them each tick, in th
 1. :func:`envelope_violation`: the vehicle is farther than ``safety.max_range_from_target_m``
    from the target or ``safety.max_range_from_origin_m`` from the origin; the reason goes to
    the state machine (:func:`rmpf_link.safety.states.next_state`), which holds;
-2. :func:`standoff_command`: inside ``safety.min_standoff_m`` of the target, the saturated
-   command u_v of (8) / (17) is replaced by one steering away from it;
+2. :func:`standoff_command` (planar) / :func:`standoff_command_3d`: inside
+   ``safety.min_standoff_m`` of the target, the saturated command u_v of (8) / (17) is
+   replaced by one steering away from it;
 3. :func:`ramp_command`: for ``safety.engage_ramp_s`` after engaging, the command is scaled
    up from 0.
 
 Commands are u_v = [v_f, w] (planar) or [v_f, w_x, w_y, w_z] (3D), limited per channel to
-[u_min, u_max] (Remark III.3); positions are NED metres, only north and east are used.
+[u_min, u_max] (Remark III.3); positions are NED metres. The range limits and the planar
+stand-off use north and east only; the 3D stand-off the whole distance (a vehicle under a
+ship's keel is as close to it as one beside it).
 """
 
 from __future__ import annotations
@@ -48,11 +51,11 @@ def standoff_command(
     u_min: Array,
     u_max: Array,
 ) -> tuple[Array, str | None, float | None]:
-    """Inside the minimum stand-off: steer away from the target instead of following the law.
+    """Inside the minimum stand-off (planar, u_v = [v_f, w]): steer away from the target instead of following the law.
 
     With e the direction away from the target off the nose (the heading itself when on top of
-    it): v_f = sat(v_max max(0, cos e)), the yaw rate (the last channel) sat(e), and in 3D
-    w_x = w_y = 0. Returns the command, the reason (None: outside, ``u`` unchanged) and e.
+    it): v_f = sat(v_max max(0, cos e)), the yaw rate sat(e). Returns the command, the reason
+    (None: outside, ``u`` unchanged) and e. 3D: :func:`standoff_command_3d`.
     """
     away = pos_ned_m[:2] - target_pos_ned_m[:2]
     dist = math.hypot(away[0], away[1])
@@ -62,10 +65,42 @@ def standoff_command(
     err = wrap_angle_rad(bearing - heading_rad)
     out = u.copy()
     out[0] = float(np.clip(u_max[0] * max(0.0, math.cos(err)), u_min[0], u_max[0]))
-    out[-1] = float(np.clip(err, u_min[-1], u_max[-1]))  # yaw rate is the last channel (n = 2 and 3)
-    if out.shape[0] == 4:
-        out[1:3] = 0.0
+    out[1] = float(np.clip(err, u_min[1], u_max[1]))
     return out, f"inside the {min_standoff_m:g} m stand-off ({dist:.1f} m): steering away", err
+
+
+def standoff_command_3d(
+    u: Array,
+    pos_ned_m: Array,
+    rot_v: Array,
+    target_pos_ned_m: Array,
+    min_standoff_m: float,
+    u_min: Array,
+    u_max: Array,
+) -> tuple[Array, str | None]:
+    """Inside the minimum stand-off (3D distance): fly the law's frame away from the target.
+
+    With a = R_v^T (p_v - p_t) / ||p_v - p_t|| the direction away in the body frame (e1 when on
+    top of it): v_f = sat(v_max max(0, a_x)), w_z = sat(atan2(a_y, a_x)), w_y = sat(atan2(-a_z,
+    ||(a_x, a_y)||)) (w_y > 0 pitches the nose up, z being down) and w_x = 0, which the
+    upright frame of docs/3d.md turns into a heading and a flight-path angle. Returns the
+    command and the reason (None: outside, ``u`` unchanged).
+    """
+    away = np.asarray(pos_ned_m, dtype=float) - np.asarray(target_pos_ned_m, dtype=float)
+    dist = float(np.linalg.norm(away))
+    if dist >= min_standoff_m:
+        return u, None
+    a = rot_v.T @ away / dist if dist > 1e-6 else np.array([1.0, 0.0, 0.0])
+    out = np.array(
+        [
+            u_max[0] * max(0.0, float(a[0])),
+            0.0,
+            math.atan2(-float(a[2]), math.hypot(float(a[0]), float(a[1]))),
+            math.atan2(float(a[1]), float(a[0])),
+        ]
+    )
+    out = np.clip(out, u_min, u_max)
+    return out, f"inside the {min_standoff_m:g} m stand-off ({dist:.1f} m): steering away"
 
 
 def ramp_command(

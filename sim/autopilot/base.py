@@ -108,6 +108,8 @@ class Autopilot(MessageBuilder):
             "guided_timeouts": 0,
             "failsafes": 0,
             "param_requests": 0,
+            "param_sets": 0,
+            "rx_manual_control": 0,
         }
         self._interval_s: dict[int, float] = {}
         self._next_s: dict[int, float] = {}
@@ -195,7 +197,33 @@ class Autopilot(MessageBuilder):
                 return []
             c["param_requests"] += 1
             return [self._param_value(i) for i in range(len(self._param_names))]
+        if mtype == "PARAM_SET":
+            if not self._for_me(msg.target_system, msg.target_component):
+                return []
+            return self._param_set(str(msg.param_id), float(msg.param_value))
+        if mtype == "MANUAL_CONTROL":
+            if msg.target in (0, self.sysid):
+                c["rx_manual_control"] += 1
+                self._on_pilot_input(t_s)
+            return []
         return []
+
+    def _param_set(self, name: str, wire_value: float) -> list[Msg]:
+        """PARAM_SET: an existing parameter takes the value (its type kept) and is echoed as PARAM_VALUE.
+
+        An unknown name, or a value that is not finite, gets no reply (as ArduPilot: the sender
+        times out and sees the value unchanged).
+        """
+        if name not in self.params or not math.isfinite(wire_value):
+            return []
+        _, param_type = self.params[name]
+        value = self._param_from_wire(wire_value, param_type)
+        self.params[name] = (value, param_type)
+        self.counters["param_sets"] += 1
+        return [self._param_value(self._param_index[name])]
+
+    def _on_pilot_input(self, t_s: float) -> None:
+        """A pilot's MANUAL_CONTROL arrived (ArduSub's pilot-input failsafe listens for it)."""
 
     def update(self, t_s: float, nav: NavState) -> list[Msg]:
         """One control step at ``t_s``: navigation start-up events, timeouts, failsafes; sets :attr:`actuation`."""
@@ -375,6 +403,10 @@ class Autopilot(MessageBuilder):
     def _param_wire_value(self, value: float, param_type: int) -> float:
         """PARAM_VALUE.param_value: ArduPilot casts every value to a float."""
         return value
+
+    def _param_from_wire(self, wire_value: float, param_type: int) -> float:
+        """The value a PARAM_SET carries (ArduPilot: a float cast; integers rounded)."""
+        return wire_value if param_type == PARAM_REAL32 else float(round(wire_value))
 
     def _param_value(self, index: int) -> Msg:
         name = self._param_names[index]

@@ -39,6 +39,11 @@ def bytewise_float(value: int) -> float:
     return struct.unpack("<f", struct.pack("<i", value))[0]
 
 
+def bytewise_int(wire_value: float) -> int:
+    """The inverse of :func:`bytewise_float`: the integer a PARAM_SET from a PX4 ground station carries."""
+    return struct.unpack("<i", struct.pack("<f", wire_value))[0]
+
+
 class Px4Common(Autopilot):
     """PX4's modes, the OFFBOARD stream rule and the COM_OF_LOSS_T failsafe; subclasses read setpoints and control.
 
@@ -68,6 +73,9 @@ class Px4Common(Autopilot):
 
     def _param_wire_value(self, value: float, param_type: int) -> float:
         return value if param_type == PARAM_REAL32 else bytewise_float(int(value))
+
+    def _param_from_wire(self, wire_value: float, param_type: int) -> float:
+        return wire_value if param_type == PARAM_REAL32 else float(bytewise_int(wire_value))
 
     def _do_set_mode_params(self, p: tuple[float, ...]) -> tuple[int, int]:
         return int(p[0]), (int(p[1]) << 16) | (int(p[2]) << 24)

@@ -4,7 +4,9 @@ Modes STABILIZE 0, ALT_HOLD 2, GUIDED 4, POSHOLD 16, MANUAL 19. In GUIDED a LOCA
 vector and yaw rate are tracked directly in 3D, setpoint groups read as ArduPilot's Copter/Sub
 read them (any bit set ignores the whole group). A position mode before navigation is ready is
 refused with ACK FAILED and "Mode change failed: GUIDED requires position". With
-``arm_requires_position`` False it arms in MANUAL without a position, as ArduSub does.
+``arm_requires_position`` False it arms in MANUAL without a position, as ArduSub does. The
+pilot-input failsafe (``FS_PILOT_INPUT``, ``vehicle_sim.fs_pilot_input``, 2 = disarm by default
+as ArduSub) disarms it 3 s after the last MANUAL_CONTROL or the arming.
 ``docs/sitl.md`` has the whole behaviour.
 """
 
@@ -38,6 +40,7 @@ SUB_VELOCITY = "velocity"
 SUB_POSITION = "position"
 SUB_POSVEL = "position_velocity"
 SUB_HOLD = "hold"
+FS_PILOT_TIMEOUT_S = 3.0  # ArduSub's FS_PILOT_TIMEOUT default
 
 
 class NedVelocityAutopilot(Autopilot):
@@ -61,13 +64,46 @@ class NedVelocityAutopilot(Autopilot):
         self._sp_yaw_rate: float | None = 0.0
         self._sp_yaw: float | None = None
         self._sp_t_s = -math.inf
+        self._last_pilot_input_s = -math.inf
+        self._armed_at_s = -math.inf
+        self._was_armed = False
+        self._pilot_failsafe = False  # acted on since the last pilot input (ArduSub acts once)
 
     def _param_table(self) -> ParamTable:
         return {
             "FRAME_CONFIG": (1.0, PARAM_INT8),  # vectored
             "WPNAV_SPEED": (100.0, PARAM_REAL32),  # cm/s
-            "FS_PILOT_INPUT": (2.0, PARAM_INT8),
+            "FS_PILOT_INPUT": (float(self.cfg.fs_pilot_input), PARAM_INT8),  # 0 off, 1 warn, 2 disarm (default)
+            "FS_PILOT_TIMEOUT": (FS_PILOT_TIMEOUT_S, PARAM_REAL32),
         }
+
+    def _on_pilot_input(self, t_s: float) -> None:
+        self._last_pilot_input_s = t_s
+        self._pilot_failsafe = False
+
+    def _pilot_input_check(self, t_s: float, out: list[Msg]) -> None:
+        """ArduSub's pilot-input failsafe: armed, no MANUAL_CONTROL for FS_PILOT_TIMEOUT (3 s).
+
+        It counts from the last pilot input or the arming, whichever is later; it says "Lost
+        manual control" (CRITICAL) once, and with FS_PILOT_INPUT 2 disarms, in every mode,
+        GUIDED included: an ROV under a companion computer needs a ground station sending
+        MANUAL_CONTROL (a joystick), or the parameter changed.
+        """
+        if self.armed and not self._was_armed:
+            self._armed_at_s = t_s
+            self._pilot_failsafe = False
+        self._was_armed = self.armed
+        action = int(self.params["FS_PILOT_INPUT"][0])
+        if action == 0 or not self.armed or self._pilot_failsafe:
+            return
+        if t_s - max(self._last_pilot_input_s, self._armed_at_s) < self.params["FS_PILOT_TIMEOUT"][0]:
+            return
+        self._pilot_failsafe = True
+        self.counters["failsafes"] += 1
+        out.append(self._text(mav.MAV_SEVERITY_CRITICAL, "Lost manual control"))
+        if action == 2:
+            self.armed = False
+            self._was_armed = False
 
     def _mode_refusal(self, mode: int) -> tuple[int, list[Msg]]:
         text = f"Mode change failed: {self.modes[mode]} requires position"
@@ -127,6 +163,7 @@ class NedVelocityAutopilot(Autopilot):
         return []
 
     def _control(self, t_s: float, nav: NavState, out: list[Msg]) -> None:
+        self._pilot_input_check(t_s, out)
         a = self.actuation
         cfg = self.cfg
         mode = self.custom_mode

@@ -170,7 +170,7 @@ def test_3d_helix_around_a_moving_target_end_to_end():
             "path": {"type": "helix", "radius_m": 20.0, "climb_per_turn_m": -5.0, "depth_m": 5.0},
             "autopilot_link": {"dialect": "ned_velocity"},
             "vehicle_sim": {"plant": "ned3d", "dialect": "ned_velocity", "initial_pos_ned_m": [90.0, 0.0, 5.0],
-                            "initial_heading_rad": -1.57},
+                            "initial_heading_rad": -1.57, "fs_pilot_input": 0},
             "target_sim": {"dimensions": 3},
         }
     )

@@ -75,6 +75,21 @@ def test_setpoint_frames_per_autopilot():
     assert TYPE_MASK_VEL_YAWRATE == 0b101_1100_0111
 
 
+def test_3d_setpoint_is_the_frames_velocity_with_the_heading_rate_given():
+    """3D (docs/3d.md): LOCAL_NED v_f R_v e1 (climbing with the frame) and the heading command's rate, not w_z."""
+    from rmpf_link.model.geometry import rot3_from_euler
+
+    pose = VehiclePose(np.zeros(3), rot3_from_euler(0.0, 0.3, math.pi / 2))  # heading east, nose 0.3 rad up
+    u = np.array([1.0, 0.0, 0.05, 0.2])
+    ap = AutopilotClient(AutopilotLinkConfig(dialect="ned_velocity"), n=3)
+    ap.on_message(heartbeat(), 0.0)
+    sp = ap.setpoint(u, pose, 1.0, yaw_rate_rad_s=-0.1)
+    assert (sp.coordinate_frame, sp.type_mask) == (mav.MAV_FRAME_LOCAL_NED, TYPE_MASK_VEL_YAWRATE)
+    assert np.allclose([sp.vx, sp.vy, sp.vz], [0.0, math.cos(0.3), -math.sin(0.3)], atol=1e-6)  # z down: climbing
+    assert sp.yaw_rate == np.float32(-0.1)
+    assert ap.setpoint(u, pose, 1.0).yaw_rate == np.float32(0.2)  # without it: u_v's last channel
+
+
 def test_pose_and_reboot_detection():
     c = AutopilotClient(AutopilotLinkConfig())
     c.on_message(from_vehicle(mav.MAVLink_local_position_ned_message(50_000, 1.0, 2.0, 0.0, 0, 0, 0)), 1.0)

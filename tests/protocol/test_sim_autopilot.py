@@ -213,7 +213,7 @@ def test_force_arm_before_navigation() -> None:
 
 
 def sub(**kw: object) -> Vehicle:
-    base: dict[str, object] = {"dialect": "ned_velocity", "plant": "ned3d", "initial_pos_ned_m": (0.0, 0.0, 5.0)}
+    base: dict[str, object] = {"dialect": "ned_velocity", "plant": "ned3d", "initial_pos_ned_m": (0.0, 0.0, 5.0), "fs_pilot_input": 0}
     base.update(kw)
     return Vehicle(config(**base), 0.0)
 
@@ -273,7 +273,7 @@ def test_guided_ready_s_px4_offboard_temporarily_rejected() -> None:
 
 @pytest.mark.parametrize(
     "dialect_kw",
-    [{}, {"dialect": "px4"}, {"dialect": "ned_velocity", "plant": "ned3d", "initial_pos_ned_m": (0.0, 0.0, 5.0)}],
+    [{}, {"dialect": "px4"}, {"dialect": "ned_velocity", "plant": "ned3d", "initial_pos_ned_m": (0.0, 0.0, 5.0), "fs_pilot_input": 0}],
     ids=["ardupilot", "px4", "ned_velocity"],
 )
 def test_arm_requires_position_false_arms_in_manual_before_navigation(dialect_kw: dict[str, object]) -> None:
@@ -505,7 +505,7 @@ def test_px4_body_frame_reads_vx_forward_and_yaw_rate() -> None:
 
 
 def rov() -> Vehicle:
-    cfg = config(dialect="ned_velocity", plant="ned3d", initial_pos_ned_m=(0.0, 0.0, 10.0), current_ned_m_s=(0.1, 0.0, 0.0))
+    cfg = config(dialect="ned_velocity", plant="ned3d", initial_pos_ned_m=(0.0, 0.0, 10.0), current_ned_m_s=(0.1, 0.0, 0.0), fs_pilot_input=0)
     v = Vehicle(cfg, 0.0)
     v.advance(2.5)
     assert ack_of(command(v, 400, 1), 400) == 0

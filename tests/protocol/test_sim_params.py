@@ -136,7 +136,32 @@ def test_ardupilot_advertises_c_cast_encoding() -> None:
 def test_sub_params() -> None:
     cfg = VehicleSimConfig(dialect="ned_velocity", plant="ned3d", initial_pos_ned_m=(0.0, 0.0, 5.0))
     v = Vehicle(cfg, 0.0)
-    assert values(v) == {"FRAME_CONFIG": (1, INT8), "WPNAV_SPEED": (100.0, REAL32), "FS_PILOT_INPUT": (2, INT8)}
+    assert values(v) == {
+        "FRAME_CONFIG": (1, INT8), "WPNAV_SPEED": (100.0, REAL32), "FS_PILOT_INPUT": (2, INT8), "FS_PILOT_TIMEOUT": (3.0, REAL32),
+    }  # fmt: skip
+
+
+def param_set(v: Vehicle, name: str, value: float, target: tuple[int, int] = (1, 1)) -> list[mav.MAVLink_message]:
+    return v.handle(from_gcs(mav.MAVLink_param_set_message(target[0], target[1], name.encode(), value, INT8)))
+
+
+def test_param_set_changes_the_value_and_echoes_it() -> None:
+    v = Vehicle(VehicleSimConfig(dialect="ned_velocity", plant="ned3d", initial_pos_ned_m=(0.0, 0.0, 5.0)), 0.0)
+    (echo,) = param_set(v, "FS_PILOT_INPUT", 0.0)
+    assert (echo.get_type(), echo.param_id, echo.param_value, echo.param_type) == ("PARAM_VALUE", "FS_PILOT_INPUT", 0.0, INT8)
+    assert values(v)["FS_PILOT_INPUT"] == (0, INT8)
+    assert param_set(v, "NO_SUCH_PARAM", 1.0) == [] and param_set(v, "FS_PILOT_INPUT", float("nan")) == []
+    assert param_set(v, "FS_PILOT_INPUT", 1.0, target=(9, 1)) == []  # another system's
+    assert values(v)["FS_PILOT_INPUT"] == (0, INT8)
+
+
+def test_px4_param_set_decodes_bytewise_integers() -> None:
+    from sim.autopilot.px4 import bytewise_float
+
+    v = Vehicle(config(dialect="px4", plant="multicopter", initial_pos_ned_m=(0.0, 0.0, -10.0)), 0.0)
+    name = next(n for n, (_, t) in v.autopilot.params.items() if t != REAL32)
+    (echo,) = param_set(v, name, bytewise_float(3))
+    assert v.autopilot.params[name][0] == 3.0 and int32_of(echo.param_value) == 3
 
 
 def test_param_values_survive_the_wire() -> None:

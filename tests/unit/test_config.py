@@ -91,7 +91,11 @@ def test_yaml_syntax_error_and_missing_file(tmp_path):
 
 def test_3d_config_is_valid():
     cfg = config_from_dict(
-        {"controller": {"epsilon_m": [1.0, 0.0, 0.0], "k_p": [0.2, 0.2, 0.2]}, "path": {"type": "helix"}}
+        {
+            "controller": {"epsilon_m": [1.0, 0.0, 0.0], "k_p": [0.2, 0.2, 0.2]},
+            "path": {"type": "helix"},
+            "autopilot_link": {"dialect": "ned_velocity"},  # 3D needs a NED-velocity setpoint (test_config_3d.py)
+        }
     )
     assert cfg.controller.n == 3 and cfg.path.n == 3
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from rmpf_link.control import actuation
 from rmpf_link.control.actuation import ActuationParams
-from rmpf_link.safety.envelope import envelope_violation, ramp_command, standoff_command
+from rmpf_link.safety.envelope import envelope_violation, ramp_command, standoff_command, standoff_command_3d
 
 U_MIN, U_MAX = np.array([0.0, -0.6]), np.array([2.5, 0.6])
 RUDDER = ActuationParams("rudder", 1.0, 0.5, 0.0, 2.5, 0.6)
@@ -31,13 +31,25 @@ def test_standoff_steers_away_from_the_target():
     # outside the stand-off: unchanged
     same = np.array([1.0, 0.2])
     assert standoff_command(same, np.array([0.0, 0.0]), 0.0, np.array([0.0, 10.0]), 3.0, U_MIN, U_MAX) == (same, None, None)
-    # 3D: the body x and y rates are zeroed, the yaw rate is the last channel
-    u3, _, _ = standoff_command(
-        np.array([1.0, 0.3, 0.3, 0.3]), np.zeros(3), 0.0, np.array([-1.0, 0.0, 0.0]), 3.0,
-        np.array([0.0, -0.6, -0.6, -0.6]), np.array([2.5, 0.6, 0.6, 0.6]),
-    )  # fmt: skip
-    assert u3[1] == u3[2] == 0.0 and u3[0] == pytest.approx(2.5) and u3[3] == pytest.approx(0.0)
 
+
+U3_MIN, U3_MAX = np.array([0.0, -0.6, -0.6, -0.6]), np.array([2.5, 0.6, 0.6, 0.6])
+
+
+def test_standoff_3d_flies_the_frame_away_in_3d():
+    # target 1 m ahead (north) of a level frame facing north: away is astern, the frame turns
+    u3, why = standoff_command_3d(np.array([1.0, 0.3, 0.3, 0.3]), np.zeros(3), np.eye(3), np.array([1.0, 0.0, 0.0]), 3.0, U3_MIN, U3_MAX)
+    assert why and "stand-off" in why
+    assert u3[0] == 0.0 and u3[1] == 0.0 and abs(u3[3]) == pytest.approx(0.6)
+    # target 1 m straight below (z down): away is up, the nose pitches up (w_y > 0), full speed ahead 0
+    u3, _ = standoff_command_3d(np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.eye(3), np.array([0.0, 0.0, 1.0]), 3.0, U3_MIN, U3_MAX)
+    assert u3[2] == pytest.approx(0.6) and u3[3] == pytest.approx(0.0) and u3[0] == pytest.approx(0.0, abs=1e-12)
+    # target behind and to the side, 2 m: away is ahead-starboard, positive yaw rate and forward speed
+    u3, _ = standoff_command_3d(np.zeros(4), np.zeros(3), np.eye(3), np.array([-1.0, -1.0, 0.0]), 3.0, U3_MIN, U3_MAX)
+    assert u3[0] == pytest.approx(2.5 * math.sqrt(0.5)) and u3[3] == pytest.approx(0.6)  # atan2 = pi/4, clipped
+    # the 3D distance counts: 2 m below and 2.5 m aside is 3.2 m, outside a 3 m stand-off
+    same = np.array([1.0, 0.0, 0.1, 0.1])
+    assert standoff_command_3d(same, np.zeros(3), np.eye(3), np.array([0.0, 2.5, 2.0]), 3.0, U3_MIN, U3_MAX) == (same, None)
 
 @settings(max_examples=200, deadline=None)
 @given(st.floats(0.0, 2.5), st.floats(-0.6, 0.6), st.floats(0.0, 10.0))
