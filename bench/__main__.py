@@ -15,6 +15,13 @@ so a figure that moves while its ratio does not is noise, not a regression. The 
 goals (lockstep, Monte Carlo) compare with their same-run baselines under ``ratios``. ``--quick`` runs every
 figure in reduced form (shorter windows, fewer runs and followers; under a minute) for CI's
 smoke test. Exit code 1 if a family failed (its error is in ``errors``), else 0.
+
+Issue 15 (``foxglove``, :mod:`bench.foxglove`): ``foxglove_tick_lateness_ms_p99_delta`` and
+``foxglove_cpu_percent_overhead``, each against a baseline rig without viewer nor MCAP run side
+by side in the same window (~45 s of the full run, ~15 s of ``--quick``).
+
+Issue 14 (``marine``, :mod:`bench.ais`): ``ais_decode_us_p50``, one AIS type 1 sentence to a
+target sample (goal <= 100 us), beside pyais's own decode and a GPS epoch.
 """
 
 from __future__ import annotations
@@ -51,6 +58,12 @@ REQUIRED_KEYS = (
     "baseline_pymavlink_pack_us",
     "baseline_pymavlink_parse_us",
     "baseline_numpy_call_us",
+    "foxglove_tick_lateness_ms_p99_delta",
+    "foxglove_cpu_percent_overhead",
+    "ais_decode_us_p50",
+    "team_20_spacing_error_m_rms",
+    "team_20_cpu_percent_per_daemon",
+    "team_20_link_bytes_per_s_per_member",
 )
 
 GOALS: dict[str, tuple[str, float]] = {
@@ -62,6 +75,11 @@ GOALS: dict[str, tuple[str, float]] = {
     "lockstep_realtime_factor": (">=", 1000.0),
     "monte_carlo_100_paper_s": ("<=", 30.0),
     "fleet_20_loop_jitter_ms_p99": ("<=", 5.0),
+    "foxglove_tick_lateness_ms_p99_delta": ("<=", 1.0),  # issue 15: a stuck viewer costs no tick
+    "foxglove_cpu_percent_overhead": ("<=", 0.5),  # issue 15: MCAP + one live client at 10 Hz
+    "ais_decode_us_p50": ("<=", 100.0),  # issue 14: one AIS type 1 sentence to a target sample
+    "team_20_spacing_error_m_rms": ("<=", 1.0),  # docs/team.md: 20 members through the router, default publish rate
+    "team_20_cpu_overhead_percent_per_daemon": ("<=", 0.5),  # coordination over the fleet figure of the same run
 }
 
 UNITS = {
@@ -70,7 +88,9 @@ UNITS = {
     "loop_jitter_ms_p99_50hz": "ms", "e2e_latency_ms_p99": "ms", "lockstep_realtime_factor": "x",
     "monte_carlo_100_paper_s": "s", "fleet_20_loop_jitter_ms_p99": "ms", "fleet_20_cpu_percent_per_daemon": "% core",
     "baseline_zenoh_rtt_us_p50": "us", "baseline_pymavlink_pack_us": "us", "baseline_pymavlink_parse_us": "us",
-    "baseline_numpy_call_us": "us",
+    "baseline_numpy_call_us": "us", "foxglove_tick_lateness_ms_p99_delta": "ms", "foxglove_cpu_percent_overhead": "% core",
+    "ais_decode_us_p50": "us", "team_20_spacing_error_m_rms": "m", "team_20_cpu_percent_per_daemon": "% core",
+    "team_20_cpu_overhead_percent_per_daemon": "% core", "team_20_link_bytes_per_s_per_member": "B/s",
 }  # fmt: skip
 
 # timing goal -> (its floor's key, the ratio's key); the floor is the same statistic of a bare
@@ -88,8 +108,8 @@ UNITS.update({
     "floor_fleet_20_sleep_loops_10hz_period_error_ms_p99": "ms",
 })  # fmt: skip
 
-PACKAGES = ("rmpf-link", "numpy", "scipy", "filterpy", "pymavlink", "eclipse-zenoh", "PyYAML", "orjson")
-FAMILIES = ("micro", "zenoh", "simspeed", "daemon", "fleet")
+PACKAGES = ("rmpf-link", "numpy", "scipy", "filterpy", "pymavlink", "eclipse-zenoh", "PyYAML", "orjson", "foxglove-sdk", "mcap")
+FAMILIES = ("micro", "zenoh", "simspeed", "daemon", "fleet", "foxglove", "marine")
 
 
 def _meta(quick: bool) -> dict[str, Any]:
@@ -220,7 +240,18 @@ def _families(quick: bool) -> dict[str, Callable[[dict[str, Any]], common.Figure
 
         return f.run(quick)
 
-    return {"micro": micro, "zenoh": zenoh, "simspeed": simspeed, "daemon": daemon, "fleet": fleet}
+    def foxglove(_: dict[str, Any]) -> common.Figures:
+        from bench import foxglove as fx
+
+        return fx.run(quick)
+
+    def marine(_: dict[str, Any]) -> common.Figures:
+        from bench import ais
+
+        return ais.run(quick)
+
+    return {"micro": micro, "zenoh": zenoh, "simspeed": simspeed, "daemon": daemon, "fleet": fleet, "foxglove": foxglove,
+            "marine": marine}  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,5 +1,9 @@
 """Fleet scale: N daemons (20; ``--quick`` 4), each with its own SITL vehicle, following one target via a router.
 
+Run twice: each follower alone on its own phase of the circle, then the same N as one team
+(docs/team.md) on one path, coordinating through the same router: ``team_20_*`` (the members'
+own spacing errors e_i from their flight logs, CPU per daemon, team-link bytes per member).
+
 Processes on loopback, ports picked at run time: ``rmpf-link router --listen`` (Zenoh router),
 ``rmpf-sim target`` as a Zenoh client
 publishing the paper loiter at 10 Hz, N ``rmpf-link run`` daemons at 10 Hz as Zenoh clients,
@@ -48,14 +52,23 @@ TARGET_HEADING_RAD = -math.pi / 2
 PATH_RADIUS_M = 20.0
 
 
-def follower_config(i: int, n: int, mav_port: int) -> dict[str, Any]:
-    """Vehicle i starts on its own phase of the path about the target's start pose."""
-    phase = 2.0 * math.pi * i / n
+TEAM_SETTLE_S = 60.0  # the team's window starts this long after every member engaged (the spacing converges)
+TEAM_MIN_SEPARATION_M = 2.0  # 20 boats on a 20 m circle are 6.3 m apart: the default 5 m would make them all yield
+
+
+def follower_config(i: int, n: int, mav_port: int, team_uri: str | None = None) -> dict[str, Any]:
+    """Vehicle i starts on its own phase of the path about the target's start pose.
+
+    Alone, each follower flies its own phase of the circle; as team member i (``team_uri``),
+    every member flies the same path and the team's coordination spaces them (a start 0.05 rad
+    off its even place, alternately ahead and behind, so there is spacing to correct).
+    """
+    phase = 2.0 * math.pi * i / n + (0.05 * (-1) ** i if team_uri else 0.0)
     px, py = PATH_RADIUS_M * math.cos(phase), -PATH_RADIUS_M * math.sin(phase)  # ccw circle, target frame
     c, s = math.cos(TARGET_HEADING_RAD), math.sin(TARGET_HEADING_RAD)
     north = TARGET_START_NED_M[0] + c * px - s * py
     east = TARGET_START_NED_M[1] + s * px + c * py
-    return {
+    cfg: dict[str, Any] = {
         "vehicle_sim": {
             "system_id": i + 1,
             "initial_pos_ned_m": [round(north, 3), round(east, 3)],
@@ -65,11 +78,16 @@ def follower_config(i: int, n: int, mav_port: int) -> dict[str, Any]:
         },
         "autopilot_link": {"target_system": i + 1},
         "daemon": {"rate_hz": 10.0, "engage_retry_s": 0.5},
-        "path": {"phase_rad": round(phase, 6)},
     }
+    if team_uri is None:
+        cfg["path"] = {"phase_rad": round(phase, 6)}
+    else:
+        cfg["team"] = {"name": "bench", "index": i, "members": n, "uri": team_uri, "min_separation_m": TEAM_MIN_SEPARATION_M}
+    return cfg
 
 
-def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
+def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: float = 0.0) -> dict[str, Any]:
+    """n daemons (as a coordinated team with ``team``) through one router; figures over ``window_s``, ``settle_s`` after all engaged."""
     locator = f"tcp/127.0.0.1:{free_port()}"
     uri = f"zenoh+client://{locator}"
     mav_ports = free_ports(n)
@@ -83,7 +101,7 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
         children.append(target)
         daemons, logs, cfgs = [], [], []
         for i in range(n):
-            cfg = write_yaml(work / f"follower{i}.yaml", follower_config(i, n, mav_ports[i]))
+            cfg = write_yaml(work / f"follower{i}.yaml", follower_config(i, n, mav_ports[i], uri if team else None))
             log = work / f"log{i}"
             d = Child(
                 f"daemon{i}",
@@ -105,7 +123,7 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
         children.append(host)
         host.wait_line("READY", 60.0)
         wait_until(lambda: all(engaged(p) for p in logs), 120.0, f"all {n} daemons to engage")
-        time.sleep(1.0)
+        time.sleep(1.0 + settle_s)
         pids = {f"daemon{i}": d.pid for i, d in enumerate(daemons)}
         pids.update({"fleet_host": host.pid, "router": router.pid, "target": target.pid})
         t_from = time.monotonic()
@@ -119,11 +137,19 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
     per_daemon = []
     pooled: list[float] = []
     overruns = 0
+    spacing: list[float] = []
+    link_rates: list[float] = []
     for log in logs:
         summ = log.parent / "summary.json"
         if summ.exists():
-            overruns += int(json.loads(summ.read_text()).get("loop", {}).get("overruns", 0))
+            s = json.loads(summ.read_text())
+            overruns += int(s.get("loop", {}).get("overruns", 0))
+            streaming_s = sum(float(s.get("time_in_state_s", {}).get(k, 0.0)) for k in ("ENGAGED", "TARGET_LOST"))
+            if team and s.get("team_link") and streaming_s > 0:  # members publish while they stream
+                link_rates.append(float(s["team_link"].get("bytes_published", 0)) / streaming_s)
         ticks = tick_records(log)
+        spacing += [r["team"]["spacing_error_m"] for r in ticks
+                    if t_from <= r["t"] <= t_to and isinstance(r.get("team"), dict) and not r["team"].get("alone", True)]  # fmt: skip
         per_daemon.append(period_errors(ticks, 10.0, t_from, t_to))
         t = np.array([r["t"] for r in ticks if r.get("state") == "ENGAGED" and t_from <= r["t"] <= t_to])
         if t.size > 1:
@@ -133,6 +159,7 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
     return {
         "followers": n,
         "window_s": window_s,
+        "settle_s": settle_s,
         "router": "rmpf-link router",
         "target_publish_rate_hz": 10.0,
         "daemon_rate_hz": 10.0,
@@ -147,12 +174,27 @@ def measure(work: Path, n: int, window_s: float) -> dict[str, Any]:
         "router_usage": usage["router"],
         "target_usage": usage["target"],
         "daemon_exit_codes": exit_codes,
+        **(
+            {
+                "team_spacing_error_m_rms": float(np.sqrt(np.mean(np.square(spacing)))) if spacing else float("nan"),
+                "team_spacing_samples": len(spacing),
+                "team_link_bytes_per_s_per_member": round(float(np.mean(link_rates)), 1) if link_rates else float("nan"),
+                "team_min_separation_m": TEAM_MIN_SEPARATION_M,
+            }
+            if team
+            else {}
+        ),
     }
 
 
 def run(quick: bool) -> Figures:
+    """The fleet (each follower alone), its sleep-loop floor, then the same fleet as one coordinated team."""
     n, window = (4, 3.0) if quick else (20, 30.0)
-    with tempfile.TemporaryDirectory(prefix="bench-fleet-") as d, tempfile.TemporaryDirectory(prefix="bench-fleet-floor-") as df:
+    with (
+        tempfile.TemporaryDirectory(prefix="bench-fleet-") as d,
+        tempfile.TemporaryDirectory(prefix="bench-fleet-floor-") as df,
+        tempfile.TemporaryDirectory(prefix="bench-team-") as dt,
+    ):
         if quick:  # the floor beside the fleet's start-up (quick checks completeness, not timing)
             with ThreadPoolExecutor(max_workers=1) as pool:
                 f_floor = pool.submit(sleep_loops, Path(df), n, 10.0, window)
@@ -161,11 +203,17 @@ def run(quick: bool) -> Figures:
         else:  # right after the fleet's window
             res = measure(Path(d), n, window)
             floor = sleep_loops(Path(df), n, 10.0, window)
+        team = measure(Path(dt), n, window, team=True, settle_s=0.0 if quick else TEAM_SETTLE_S)
+    cpu_alone, cpu_team = res["daemon_cpu_percent"]["mean"], team["daemon_cpu_percent"]["mean"]
     return Figures(
         {
             "fleet_20_loop_jitter_ms_p99": res["pooled_abs_period_error_ms"].get("p99", float("nan")),
-            "fleet_20_cpu_percent_per_daemon": res["daemon_cpu_percent"]["mean"],
+            "fleet_20_cpu_percent_per_daemon": cpu_alone,
             "floor_fleet_20_sleep_loops_10hz_period_error_ms_p99": floor["abs_period_error_ms"].get("p99", float("nan")),
+            "team_20_spacing_error_m_rms": team["team_spacing_error_m_rms"],
+            "team_20_cpu_percent_per_daemon": cpu_team,
+            "team_20_cpu_overhead_percent_per_daemon": round(cpu_team - cpu_alone, 3),
+            "team_20_link_bytes_per_s_per_member": team["team_link_bytes_per_s_per_member"],
         },
-        {"fleet_detail": res, "fleet_sleep_loops_floor_detail": floor},
+        {"fleet_detail": res, "fleet_sleep_loops_floor_detail": floor, "team_detail": team},
     )

@@ -49,8 +49,11 @@ estimator:
   init_std_heading_rad: 1.0
   init_std_vel_m_s: 0.1
   init_std_yaw_rate_rad_s: 0.1
-  timeout_s: 10.0
+  timeout_s: null  # the feed's default: 10 s (wire, MAVLink, NMEA GPS), 65 s (AIS)
   history_s: 5.0
+  fuse_reported_velocity: true
+  meas_var_vel_m2_s2: 0.01
+  meas_var_yaw_rate_rad2_s2: 0.0001
   ct_cruise_speed_psd_m2_s3: 2.0e-05
   ct_cruise_yaw_rate_psd_rad2_s3: 1.0e-07
   ct_manoeuvre_speed_psd_m2_s3: 0.01
@@ -65,7 +68,7 @@ target_link:
   key_expr: rmpf/target/pose
   hmac_key_file: null
   zenoh_config_file: null
-  max_age_s: 2.0
+  max_age_s: null  # the feed's default: 2 s, AIS 5 s
   max_target_speed_m_s: 5.0
   gate_margin_m: 10.0
 autopilot_link:
@@ -100,6 +103,22 @@ vehicle:
   vertical_speed_max_m_s: 1.0
   heading_gain_1_s: 1.0
   heading_hold_speed_m_s: 0.1
+team:
+  name: null
+  index: 0
+  members: 1
+  spacing_m: null
+  gain_1_s: 0.5
+  max_rate_m_s: 0.5
+  publish_rate_hz: 5.0
+  neighbour_timeout_s: 2.0
+  max_clock_skew_s: 0.5
+  topology: all
+  neighbours: []
+  min_separation_m: 5.0
+  uri: zenoh://tcp/127.0.0.1:7463
+  key_expr: rmpf/team
+  hmac_key_file: null
 vehicle_sim:
   plant: boat
   dialect: ardupilot
@@ -185,6 +204,12 @@ target_sim:
   origin_lat_deg: 41.185
   origin_lon_deg: -8.704
   origin_alt_m: 0.0
+  ais_class: a
+  ais_interval_s: null
+  ais_static_period_s: 360.0
+  vessel_name: RMPF TARGET
+  vessel_dimensions_m: [0.0, 0.0, 0.0, 0.0]
+  nmea_talker: GP
   mavlink_message: follow_target
   mavlink_system_id: 2
   mavlink_component_id: 1

@@ -1,4 +1,4 @@
-"""``rmpf-sim experiment {paper,loss,outage,current,start-bearing,3d}``: Sec. IV-D in lockstep, and beyond it.
+"""``rmpf-sim experiment {paper,loss,outage,current,start-bearing,3d,team,ais}``: Sec. IV-D in lockstep, and beyond it.
 
 ``paper`` runs nominal MPF, RMPF-FOSM and RMPF-FOSM-DO, each with the paper's estimator and
 the improved one (the coordinated-turn EKF), over seeds 0..N-1, in the scenario of
@@ -6,7 +6,9 @@ the improved one (the coordinated-turn EKF), over seeds 0..N-1, in the scenario 
 chattering of both commands (JSON) plus Fig. 9-like plots. ``loss``, ``outage`` and
 ``current`` sweep link loss, a minutes-long outage and the current speed; ``start-bearing``
 (:mod:`sim.start_bearing`) starts the default daemon from every bearing at two distances;
-``3d`` (:mod:`sim.experiment_3d`) flies an ROV on a helix and a tilted circle.
+``3d`` (:mod:`sim.experiment_3d`) flies an ROV on a helix and a tilted circle; ``team``
+(:mod:`sim.experiment_team`) a coordinated team of boats on one path; ``ais``
+(:mod:`sim.experiment_ais`) reports the paper's target as AIS, position-only vs velocity-fused.
 Runs are spread over the machine's cores (processes; each run is independent and seeded, so
 results do not depend on the worker count).
 """
@@ -25,14 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from sim import experiment_3d, scenario, start_bearing
+from sim import experiment_3d, experiment_ais, experiment_team, scenario, start_bearing
 from sim.scenario import CONTROLLERS, ESTIMATORS, RunResult, Scenario
 
 IMPROVED = ESTIMATORS["improved"]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("name", choices=["paper", "loss", "outage", "current", "start-bearing", "3d"], help="which experiment")
+    p.add_argument("name", choices=["paper", "loss", "outage", "current", "start-bearing", "3d", "ais", "team"], help="which experiment")
     p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 per configuration (default 3)")
     p.add_argument(
         "--duration", type=float, default=None, help="simulated seconds per run (default 900; outage 1500; start-bearing and 3d 600)"
@@ -143,7 +145,8 @@ def experiment_current(seeds: int, duration_s: float, workers: int) -> dict[str,
     return out
 
 
-EXPERIMENTS = {"paper": experiment_paper, "loss": experiment_loss, "outage": experiment_outage, "current": experiment_current}
+EXPERIMENTS = {"paper": experiment_paper, "loss": experiment_loss, "outage": experiment_outage, "current": experiment_current,
+               "ais": experiment_ais.experiment_ais}  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -151,6 +154,8 @@ def run(args: argparse.Namespace) -> int:
         return start_bearing.run(args)
     if args.name == "3d":
         return experiment_3d.run(args)
+    if args.name == "team":
+        return experiment_team.run(args)
     if args.seeds < 1:
         print("error: --seeds must be >= 1", file=sys.stderr)
         return 2
@@ -163,6 +168,8 @@ def run(args: argparse.Namespace) -> int:
         print(_table(list(data["results"].items()), f"experiment {args.name}: mean over {args.seeds} seed(s), t >= 300 s"))
         if "remark_iii_2" in data:
             print(_table(list(data["remark_iii_2"].items()), "Remark III.2: observer with a smaller rho"))
+    elif args.name == "ais":
+        print(experiment_ais.table(data))
     else:
         for law, m in data["results"].items():
             print(f"{law:10s} max error during outage {m['max_error_during_outage_m']:7.2f} m, re-convergence {m['reconvergence_s']} s")
@@ -170,7 +177,7 @@ def run(args: argparse.Namespace) -> int:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
         print(f"wrote {args.json}")
-    if args.out:
+    if args.out and args.name != "ais":  # ais: a table, no plots
         from sim.experiment_plots import plot_experiment
 
         for p in plot_experiment(args.name, data, Path(args.out), duration):

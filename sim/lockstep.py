@@ -80,10 +80,18 @@ class World:
         self.clock = SimClock()
         self.signing_key = signing_key
         self.vehicle = Vehicle(cfg.vehicle_sim, t0_s=0.0, signing_required=True if signing_key is not None else None)
-        mavlink_target = parse_target_uri(cfg.target_link.uri).is_mavlink
-        self.target = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, mavlink_target, target_key))
+        target_uri = parse_target_uri(cfg.target_link.uri)
+        mavlink_target = target_uri.is_mavlink
+        if target_uri.is_nmea:  # a vessel: AIS or NMEA GPS sentences
+            from sim.ais_publisher import marine_encoder, marine_sim_config
+
+            sim_cfg = marine_sim_config(cfg.target_sim)
+            self.target = TargetSimulator(sim_cfg, marine_encoder(sim_cfg, target_uri.mmsi))
+        else:
+            self.target = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, mavlink_target, target_key))
         self.target_link = Receiver(
-            "loopback", mavlink=mavlink_target, key=target_key if mavlink_target else None, wall_clock=self.clock.wall
+            "loopback", mavlink=mavlink_target, key=target_key if mavlink_target else None, wall_clock=self.clock.wall,
+            nmea=target_uri.is_nmea,
         )
         self.engine = (
             engine_factory(cfg) if engine_factory else DaemonEngine(cfg, hmac_key=target_key, auto_engage=auto_engage)
@@ -243,7 +251,7 @@ class World:
             for d in due:
                 self._target_arrives(d.payload)
         if t + 1e-9 >= self._next_tick_s:
-            out = self.engine.tick(t)
+            out = self.engine.tick(t, self.clock.wall() - t)
             self.last_output = out
             self._to_vehicle(out.messages)
             self._next_tick_s += self.period_s

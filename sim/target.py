@@ -38,6 +38,7 @@ class MeasuredPose:
     heading_rad: float
     vel_ned_m_s: tuple[float, float, float] | None
     cov: tuple[float, ...] | None  # wire covariance of [N, E, D, heading] (upper triangle) or None
+    yaw_rate_rad_s: float | None = None  # the true rate of turn (AIS ROT)
 
 
 PoseEncoder = Callable[[MeasuredPose], bytes]
@@ -170,7 +171,7 @@ class TargetSimulator:
             vn, ve, vd = truth.vel_ned_m_s
             vd = vd + self._sd_vel * noise[6] if self.cfg.dimensions == 3 else vd
             vel = (vn + self._sd_vel * noise[4], ve + self._sd_vel * noise[5], vd)
-        return MeasuredPose(seq, t_sim_s, t_unix_s, tuple(float(x) for x in pos), heading, vel, self._cov)  # type: ignore[arg-type]
+        return MeasuredPose(seq, t_sim_s, t_unix_s, tuple(float(x) for x in pos), heading, vel, self._cov, truth.yaw_rate_rad_s)  # type: ignore[arg-type]
 
     def advance(self, t_sim_s: float, t_unix_s: float) -> tuple[list[PublishRecord], list[Outgoing]]:
         """Take every sample due by ``t_sim_s`` and release every delivery due by then.
@@ -185,6 +186,9 @@ class TargetSimulator:
             truth = self.trajectory.at(t_k)
             measured = self.measure(seq, t_k, t_unix_s - (t_sim_s - t_k), truth)
             payload = self._encode(measured)
+            if not payload:  # nothing due at this instant (an AIS reporting schedule)
+                self._k += 1
+                continue
             deliveries, reason = self._channel.offer(t_k, (seq, payload), truth.pos_ned_m)
             self._queue.push(deliveries)
             records.append(PublishRecord(truth, measured, tuple(d.deliver_t_s for d in deliveries), reason))

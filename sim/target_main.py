@@ -38,7 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--target",
         metavar="URI",
-        help="udp://HOST:PORT, zenoh://LOCATOR, zenoh+client://LOCATOR or mavlink+udp://HOST:PORT "
+        help="udp://HOST:PORT, zenoh://LOCATOR, zenoh+client://LOCATOR, mavlink+udp://HOST:PORT, "
+        "nmea+udp://HOST:PORT or nmea+tcp://HOST:PORT (a server; ?mmsi=N: AIS, else NMEA GPS) "
         "(default: target_link.uri)",
     )
     parser.add_argument("--truth", metavar="FILE", help="write ground truth as JSON lines to FILE")
@@ -158,7 +159,13 @@ def run(args: argparse.Namespace) -> int:
             if truth_file is not None:
                 truth_file.close()
             return _fail(f"{source}: target_link.{exc}", 2)
-    sim = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, uri.is_mavlink, key))
+    if uri.is_nmea:  # a vessel: AIS (?mmsi=N) or NMEA GPS sentences (sim/ais_publisher.py)
+        from sim.ais_publisher import marine_encoder, marine_sim_config
+
+        sim_cfg = marine_sim_config(cfg.target_sim)
+        sim = TargetSimulator(sim_cfg, marine_encoder(sim_cfg, uri.mmsi))
+    else:
+        sim = TargetSimulator(cfg.target_sim, encoder_from_config(cfg.target_sim, uri.is_mavlink, key))
     stop = StopSignals()
     publisher: TargetPublisher | None = None
     try:

@@ -160,22 +160,39 @@ def plot_error_comparison(series: Mapping[str, tuple[np.ndarray, np.ndarray]], p
     return _save(fig, Path(path))
 
 
-def plot_log(log_dir: Path | str, out_dir: Path | str, truth_path: Path | str | None = None) -> list[Path]:
+def plot_log(
+    log_dir: Path | str, out_dir: Path | str, truth_path: Path | str | None = None, source: str = "auto"
+) -> list[Path]:
     """Draw every figure of a flight log into ``out_dir``; the PNG paths written.
 
-    ``truth_path`` defaults to ``log_dir/truth.jsonl`` if that exists. Raises :class:`LogError`
-    for a missing, empty or invalid log.
+    ``truth_path`` defaults to ``log_dir/truth.jsonl`` if that exists. ``source`` picks the log:
+    ``jsonl`` (``flight.jsonl``), ``mcap`` (``flight.mcap`` and later ``flight-N.mcap``, rebuilt by
+    :func:`~rmpf_link.viewing.recording.ticks_from_mcap`: no link counters), or ``auto`` (the
+    JSON lines if present, else the MCAP). Raises :class:`LogError` for a missing, empty or
+    invalid log.
     """
     log_dir = Path(log_dir)
     flight = log_dir / FLIGHT_LOG_NAME
     if not log_dir.is_dir():
         raise LogError(f"{log_dir}: not a directory")
-    if not flight.is_file():
+    if source == "mcap" or (source == "auto" and not flight.is_file()):
+        from rmpf_link.viewing.recording import MCAP_NAME, recordings, ticks_from_mcap
+
+        paths = recordings(log_dir)
+        if not paths:
+            raise LogError(f"{log_dir}: no {MCAP_NAME} in it" if source == "mcap" else f"{log_dir}: no {FLIGHT_LOG_NAME} nor {MCAP_NAME} in it")
+        try:
+            header, ticks = ticks_from_mcap(paths)
+        except (ValueError, OSError) as exc:
+            raise LogError(f"{paths[0]}: {exc}") from None
+        flight = paths[0]
+    elif not flight.is_file():
         raise LogError(f"{log_dir}: no {FLIGHT_LOG_NAME} in it")
-    try:
-        header, ticks, _events = read_flight_log(flight)
-    except (ValueError, OSError) as exc:
-        raise LogError(f"{flight}: {exc}") from None
+    else:
+        try:
+            header, ticks, _events = read_flight_log(flight)
+        except (ValueError, OSError) as exc:
+            raise LogError(f"{flight}: {exc}") from None
     if not ticks:
         raise LogError(f"{flight}: no tick records")
     s = series_from_ticks(ticks)

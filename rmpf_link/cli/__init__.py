@@ -16,6 +16,7 @@ SUBCOMMANDS = {
     "run": ("rmpf_link.cli.run", "run the guidance daemon"),
     "demo": ("rmpf_link.cli.demo", "one-command demo: target sim, SITL vehicle and daemon on loopback"),
     "plot": ("rmpf_link.cli.plot", "draw the paper's figures from a flight log"),
+    "replay": ("rmpf_link.cli.replay", "serve a recorded run to Foxglove (WebSocket) at X times real time"),
     "router": ("rmpf_link.cli.router", "a Zenoh router (Python API) for multi-host fleets"),
     "health": ("rmpf_link.cli.health", "report a running daemon's state (for HEALTHCHECK)"),
 }

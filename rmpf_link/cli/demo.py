@@ -6,8 +6,9 @@ at run time, linked by an embedded Zenoh peer configuration (``--via-router``: t
 ``rmpf-link router`` with client-mode sessions); the daemon auto-engages the SITL. It shows live
 progress, stops every process cleanly after ``--duration``, and writes into the output folder:
 the daemon's flight log and ``summary.json`` (``daemon/``), the simulators' ground truth, the
-plots (``plots/``) and ``demo.json``, scored against the truth. Exit 0 when the daemon engaged,
-1 when it never did, 2 on bad usage.
+plots (``plots/``) and ``demo.json``, scored against the truth. ``--foxglove HOST:PORT`` serves
+the daemon's live Foxglove view (docs/viewing.md) and prints its URL. Exit 0 when the daemon
+engaged, 1 when it never did, 2 on bad usage.
 """
 
 from __future__ import annotations
@@ -15,15 +16,13 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
-import os
 import signal
 import socket
-import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
@@ -34,11 +33,11 @@ from rmpf_link.daemon.flightlog import read_flight_log
 from rmpf_link.links.ports import free_port
 from rmpf_link.control.factory import path_from_config
 from rmpf_link.analysis.scoring import summarise, true_mpf_errors
+from rmpf_link.cli.children import PROGRESS_PERIOD_S, Child, read_jsonl, status
 
 # The demo's configuration: config/boat.yaml's tuned boat profile (the defaults plus a steady
 # minimum forward speed); the defaults alone do not stall either (docs/actuation.md).
 DEMO_OVERRIDES = {"controller": {"limits": {"speed_min_m_s": 0.6}}}
-PROGRESS_PERIOD_S = 5.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -47,72 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--via-router", action="store_true", help="run through `rmpf-link router` (Zenoh client mode)")
     p.add_argument("--config", help="configuration (default: the defaults for a boat, as config/boat.yaml)")
-
-
-class Child:
-    """One process of the demo, its output teed to a log file; READY detected from stdout."""
-
-    def __init__(self, name: str, argv: list[str], out_dir: Path) -> None:
-        self.name = name
-        self.log_path = out_dir / f"{name}.log"
-        self._log: IO[str] = self.log_path.open("w", encoding="utf-8")
-        self.ready = threading.Event()
-        self.ready_line = ""
-        self.lines: list[str] = []
-        self.proc = subprocess.Popen(
-            [sys.executable, *argv],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            env={**os.environ, "PYTHONUNBUFFERED": "1"},
-            start_new_session=True,  # Ctrl-C reaches the demo only; it stops the children itself
-        )
-        threading.Thread(target=self._pump, daemon=True).start()
-
-    def _pump(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            self._log.write(line)
-            self._log.flush()
-            line = line.rstrip("\n")
-            self.lines.append(line)
-            if line.startswith("READY") and not self.ready.is_set():
-                self.ready_line = line
-                self.ready.set()
-        self.ready.set()
-
-    def alive(self) -> bool:
-        return self.proc.poll() is None
-
-    def stop(self, timeout_s: float = 15.0) -> int:
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-        try:
-            rc = self.proc.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            rc = self.proc.wait()
-        self._log.close()
-        return rc
-
-
-def _read_jsonl(path: Path) -> list[dict[str, Any]]:
-    rows = []
-    if not path.exists():
-        return rows
-    for line in path.read_text(encoding="utf-8").splitlines():
-        try:
-            rows.append(json.loads(line))
-        except ValueError:
-            continue  # a torn last line
-    return rows
-
-
-def _status(path: Path) -> dict[str, Any]:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return {}
+    p.add_argument("--team", type=int, metavar="N", help="a team of N boats on one path, coordinated via a router (docs/team.md)")
+    p.add_argument("--foxglove", metavar="HOST:PORT", help="serve the daemon's live Foxglove view here (port 0 picks one; docs/viewing.md)")
 
 
 def score(out: Path, settle_s: float) -> dict[str, Any]:
@@ -120,8 +55,8 @@ def score(out: Path, settle_s: float) -> dict[str, Any]:
     header, ticks, _events = read_flight_log(out / "daemon")
     cfg = header.get("config", {}) if header else {}
     c = config_from_dict(cfg) if cfg else Config()
-    vehicle = [r for r in _read_jsonl(out / "vehicle_truth.jsonl") if r.get("kind") == "state"]
-    target = [r for r in _read_jsonl(out / "target_truth.jsonl") if r.get("type") == "truth"]
+    vehicle = [r for r in read_jsonl(out / "vehicle_truth.jsonl") if r.get("kind") == "state"]
+    target = [r for r in read_jsonl(out / "target_truth.jsonl") if r.get("type") == "truth"]
     t, err = true_mpf_errors(ticks, vehicle, target, path_from_config(c.path), np.asarray(c.controller.epsilon_m), "t", "t_monotonic_s")
     engaged_t = next((float(r["t"]) for r in ticks if r.get("state") == "ENGAGED"), None)
     stats = summarise(t, err, (engaged_t if engaged_t is not None else 0.0) + settle_s)
@@ -144,8 +79,16 @@ def run(args: argparse.Namespace) -> int:
     if not duration > 0:
         print("error: --duration must be > 0", file=sys.stderr)
         return 2
+    if args.team is not None and not 1 <= args.team <= 8:
+        print("error: --team N takes 1..8 members", file=sys.stderr)
+        return 2
     out = Path(args.out or Path("rmpf-demo") / dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
     out.mkdir(parents=True, exist_ok=True)
+    if args.team is not None:
+        from rmpf_link.cli.demo_team import run_team
+
+        print(f"rmpf-link demo --team {args.team}: {duration:g} s, output in {out}", flush=True)
+        return run_team(args, cfg, args.team, duration, out)
     print(f"rmpf-link demo: {duration:g} s, output in {out}", flush=True)
     cfg_path = out / "config.yaml"  # the effective configuration, given to every process
     cfg_path.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
@@ -167,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
         daemon = Child(
             "daemon",
             ["-m", "rmpf_link.cli", "run", "--config", c, "--mavlink", f"udpin:127.0.0.1:{mav_port}",
-             "--target", target_uri, "--log", str(out / "daemon"), "--auto-engage"],
+             "--target", target_uri, "--log", str(out / "daemon"), "--auto-engage",
+             *(["--foxglove", args.foxglove] if args.foxglove else [])],
             out,
         )  # fmt: skip
         children.append(daemon)
@@ -181,6 +125,8 @@ def run(args: argparse.Namespace) -> int:
                 print(f"error: {ch.name} did not start; see {ch.log_path}", file=sys.stderr)
                 return 1
         print("all processes READY; the daemon auto-engages the SITL vehicle", flush=True)
+        if "foxglove=" in daemon.ready_line:
+            print(f"live view: {daemon.ready_line.split('foxglove=', 1)[1].split()[0]} (Foxglove: Open connection)", flush=True)
         t0 = time.monotonic()
         next_progress = t0
         while not stop.is_set():
@@ -192,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"error: {', '.join(dead)} stopped early; see the logs in {out}", file=sys.stderr)
                 break
             if now >= next_progress:
-                st = _status(out / "daemon" / "status.json")
+                st = status(out / "daemon" / "status.json")
                 engaged_seen |= st.get("state") == "ENGAGED"
                 acc = st.get("target_samples_accepted", 0) or 0
                 lost = (st.get("target_samples_lost", 0) or 0) + (st.get("target_samples_rejected", 0) or 0)
@@ -217,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
     (out / "demo.json").write_text(json.dumps(result, indent=2) + "\n")
     truth_for_plots = out / "daemon" / "truth.jsonl"
     with truth_for_plots.open("w", encoding="utf-8") as f:
-        for r in _read_jsonl(out / "target_truth.jsonl"):
+        for r in read_jsonl(out / "target_truth.jsonl"):
             if r.get("type") == "truth":
                 f.write(json.dumps({"t": r["t_monotonic_s"], "pos_ned_m": r["pos_ned_m"], "heading_rad": r["heading_rad"]}) + "\n")
     if not args.no_plots:

@@ -31,6 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--target", help="target URI: udp://HOST:PORT, zenoh://LOCATOR, zenoh+client://LOCATOR, mavlink+udp://HOST:PORT")
     p.add_argument("--log", help="log directory (default ./rmpf-logs/<UTC timestamp>/)")
     p.add_argument("--auto-engage", action="store_true", help="arm and switch to GUIDED/OFFBOARD at start-up")
+    p.add_argument("--foxglove", metavar="HOST:PORT", help="serve a live Foxglove view (WebSocket) here; port 0 picks one (docs/viewing.md)")
+    p.add_argument("--no-mcap", action="store_true", help="do not write LOGDIR/flight.mcap (benchmarks, tight disks)")
 
 
 def _fail(msg: str) -> int:
@@ -67,6 +69,7 @@ def _key(source: str, name: str, path: str | None) -> bytes | None:
 def run(args: argparse.Namespace) -> int:
     try:
         cfg, target_key, signing_key = _settings(args)  # URIs are validated with the rest of the config
+        args.team_key = _key(args.config or "<defaults + command line>", "team.hmac_key_file", cfg.team.hmac_key_file)
     except (ConfigError, KeyFileError) as exc:
         return _fail(str(exc))
     if cfg.target_link.zenoh_config_file:
@@ -77,6 +80,13 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             return _fail(f"{args.config or '<defaults>'}: target_link.{exc}")
     check_config(cfg, source=args.config or "<defaults>")
+    if args.foxglove:
+        from rmpf_link.viewing.sink import parse_host_port
+
+        try:
+            args.foxglove_addr = parse_host_port(args.foxglove)
+        except ValueError as exc:
+            return _fail(str(exc))
 
     log_dir = Path(args.log or cfg.daemon.log_dir or Path("rmpf-logs") / dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ"))
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -97,9 +107,16 @@ def _serve(
 
     clock = SystemClock()
     started_mono = clock.monotonic()
+    started_unix = clock.wall()
     log = FlightLog(log_dir, fsync=False)  # kill -9 safe without fsync; fsync would add ms of jitter to the loop
-    log.write_header({"config": to_dict(cfg), "started_unix_s": clock.wall(), "rmpf_link_version": __version__})
-    engine = DaemonEngine(cfg, hmac_key=target_key)
+    header = {"config": to_dict(cfg), "started_unix_s": started_unix, "rmpf_link_version": __version__}
+    log.write_header(header)
+    engine = DaemonEngine(cfg, hmac_key=target_key, team_key=args.team_key)
+    try:
+        viewer = _viewer(args, log_dir, engine, started_mono, started_unix, log.flush_interval_s, header)
+    except (OSError, RuntimeError, ValueError) as exc:  # the server could not bind
+        log.close()
+        return _fail(f"--foxglove {args.foxglove}: {exc}")
     try:
         mav_link = PymavlinkTransport(
             cfg.autopilot_link.uri,
@@ -109,18 +126,36 @@ def _serve(
             signing_unix_s=clock.wall(),
         )
     except (OSError, ValueError) as exc:  # pymavlink raises ValueError for a malformed connection string
+        _close_viewer(viewer)
         log.close()
         return _fail(f"--mavlink {cfg.autopilot_link.uri}: {exc}")
-    loop = GuidanceLoop(engine, mav_link, clock, log, on_event=lambda line: print(line, flush=True), wait=stop.wait)
+    loop = GuidanceLoop(
+        engine, mav_link, clock, log, on_event=lambda line: print(line, flush=True), wait=stop.wait, viewer=viewer
+    )
     try:
         target = open_target_source(cfg.target_link, clock, loop.on_target_datum, key=target_key)
     except (OSError, ValueError) as exc:
         mav_link.close()
+        _close_viewer(viewer)
         log.close()
         return _fail(f"--target {cfg.target_link.uri}: {exc}")
+    team = None
+    if cfg.team.enabled:
+        from rmpf_link.links.team import open_team_link
+
+        try:
+            team = loop.team_link = open_team_link(cfg.team, loop.on_team_bytes, clock.monotonic)
+        except (OSError, ValueError) as exc:
+            target.close()
+            mav_link.close()
+            _close_viewer(viewer)
+            log.close()
+            return _fail(f"team.uri {cfg.team.uri}: {exc}")
 
     status = StatusWriter(log_dir / "status.json")
-    print(f"READY mavlink={cfg.autopilot_link.uri} target={cfg.target_link.uri} log={log_dir}", flush=True)
+    live = f" foxglove=ws://{args.foxglove_addr[0]}:{viewer.sink.port}" if viewer is not None and viewer.sink.port is not None else ""
+    member = f" team={cfg.team.name}/{cfg.team.index}" if cfg.team.enabled else ""
+    print(f"READY mavlink={cfg.autopilot_link.uri} target={cfg.target_link.uri} log={log_dir}{member}{live}", flush=True)
 
     def should_stop() -> bool:
         now = clock.monotonic()
@@ -132,11 +167,18 @@ def _serve(
     finally:
         target.close()
         mav_link.close()
+        if team is not None:
+            team.close()
         duration = clock.monotonic() - started_mono
         summary = engine.summary(duration)
         summary["loop"] = loop.stats.summary()
         summary["autopilot"]["frames_rejected_signature"] = mav_link.rejected  # unsigned / wrong key / replayed
         summary["target_link"] = target.stats()  # receive counters (received, delivered, sink_errors, ...)
+        if team is not None:
+            summary["team_link"] = team.stats()
+        if viewer is not None:
+            summary["foxglove"] = viewer.summary()
+        _close_viewer(viewer)
         (log_dir / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
         status.write(clock.monotonic(), clock.wall(), engine, stopped=True)
         log.close()
@@ -145,3 +187,26 @@ def _serve(
         return 3
     print(f"stopped: {engine.guidance.state.value}, {summary['setpoints_sent']} setpoints, summary {log_dir / 'summary.json'}", flush=True)
     return 0
+
+
+def _viewer(
+    args: argparse.Namespace, log_dir: Path, engine: DaemonEngine, started_mono: float, started_unix: float,
+    flush_interval_s: float, header: dict[str, Any],
+) -> Any:  # fmt: skip
+    """``flight.mcap`` (unless ``--no-mcap``) and the ``--foxglove`` server; None if neither."""
+    server = getattr(args, "foxglove_addr", None)
+    if args.no_mcap and server is None:
+        return None
+    from rmpf_link.viewing.messages import TimeAnchor
+    from rmpf_link.viewing.sink import open_tick_viewer
+
+    return open_tick_viewer(
+        log_dir, not args.no_mcap, server, TimeAnchor(started_mono, started_unix),
+        lambda: engine.client.view.origin, engine.guidance.path, flush_interval_s, header, engine.target_feed,
+        engine.cfg.team.index if engine.cfg.team.enabled else None,
+    )  # fmt: skip
+
+
+def _close_viewer(viewer: Any) -> None:
+    if viewer is not None:
+        viewer.close()

@@ -7,6 +7,13 @@
 - ``mavlink+udp://HOST:PORT``: MAVLink 2 FOLLOW_TARGET / GLOBAL_POSITION_INT in UDP datagrams; the
   daemon binds HOST:PORT, the source sends there.
 - ``loopback://NAME``: in-process only (lockstep runs and tests), no sockets.
+- ``nmea+udp://HOST:PORT``: NMEA 0183 sentences (AIS ``!AIVDM``/``!AIVDO`` or GPS) in UDP
+  datagrams; the daemon binds HOST:PORT (e.g. port 10110). ``nmea+tcp://HOST:PORT``: the daemon
+  connects to an NMEA server (OpenCPN, Signal K, gpsd with ``gpsd=1``) and reconnects with
+  backoff. ``nmea+serial:///dev/ttyX?baud=N``: a serial GPS or AIS receiver (default 4800 baud;
+  AIS receivers use 38400). Options (``?a=b&c=d``): ``mmsi=N`` follows that AIS vessel (the
+  feed is then ``ais``); without it the feed's GPS sentences are the target (``nmea``), from
+  the talker ``talker=XX`` (e.g. ``GP``, ``GN``; default: any). See docs/marine.md.
 """
 
 from __future__ import annotations
@@ -16,12 +23,22 @@ import re
 from dataclasses import dataclass
 from typing import Literal
 
-UriKind = Literal["udp", "zenoh", "zenoh+client", "mavlink+udp", "loopback"]
+UriKind = Literal["udp", "zenoh", "zenoh+client", "mavlink+udp", "loopback", "nmea+udp", "nmea+tcp", "nmea+serial"]
+Feed = Literal["rmpf", "mavlink", "ais", "nmea"]
 
 ALLOWED_FORMS = (
     "udp://HOST:PORT, zenoh://LOCATOR (e.g. zenoh://tcp/127.0.0.1:7460), zenoh+client://LOCATOR "
-    "(a router's locator), mavlink+udp://HOST:PORT or loopback://NAME (in-process)"
+    "(a router's locator), mavlink+udp://HOST:PORT, loopback://NAME (in-process), "
+    "nmea+udp://HOST:PORT, nmea+tcp://HOST:PORT or nmea+serial:///dev/ttyX (options ?mmsi=N&talker=XX, "
+    "tcp: &gpsd=1, serial: &baud=N)"
 )
+NMEA_KINDS = ("nmea+udp", "nmea+tcp", "nmea+serial")
+_NMEA_OPTIONS = {"nmea+udp": ("mmsi", "talker"), "nmea+tcp": ("mmsi", "talker", "gpsd"),
+                 "nmea+serial": ("mmsi", "talker", "baud")}  # fmt: skip
+_TALKER = re.compile(r"[A-Z]{2}")
+_DEVICE = re.compile(r"/[A-Za-z0-9_.\-/]+")
+DEFAULT_SERIAL_BAUD = 4800  # NMEA 0183's standard rate (AIS receivers: 38400)
+MMSI_MAX = 999_999_999
 ZENOH_PROTOCOLS_WITH_PORT = ("tcp", "udp", "tls", "quic", "ws")
 ZENOH_PROTOCOLS_WITH_PATH = ("unixsock-stream",)
 _HOSTNAME = re.compile(r"(?=.{1,253}\Z)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*")
@@ -46,11 +63,26 @@ class TargetUri:
     host: str = ""  # without IPv6 brackets
     port: int = 0
     locator: str = ""  # Zenoh endpoint, e.g. "tcp/127.0.0.1:7460"
-    name: str = ""
+    name: str = ""  # loopback name; nmea+serial: the device path
+    mmsi: int | None = None  # nmea kinds: the AIS vessel to follow (None: the GPS sentences)
+    talker: str | None = None  # nmea kinds: accept GPS sentences of this talker only (None: any)
+    gpsd: bool = False  # nmea+tcp: send gpsd's ?WATCH={"enable":true,"nmea":true} after connecting
+    baud: int = DEFAULT_SERIAL_BAUD  # nmea+serial
 
     @property
     def is_mavlink(self) -> bool:
         return self.kind == "mavlink+udp"
+
+    @property
+    def is_nmea(self) -> bool:
+        return self.kind in NMEA_KINDS
+
+    @property
+    def feed(self) -> Feed:
+        """What the samples are: our wire format, MAVLink, an AIS vessel (``mmsi``) or NMEA GPS sentences."""
+        if self.is_nmea:
+            return "ais" if self.mmsi is not None else "nmea"
+        return "mavlink" if self.is_mavlink else "rmpf"
 
     @property
     def is_zenoh(self) -> bool:
@@ -111,8 +143,47 @@ def parse_target_uri(uri: str) -> TargetUri:
         return TargetUri(scheme, uri, host=host, port=port)  # type: ignore[arg-type]
     if scheme in ("zenoh", "zenoh+client"):
         return TargetUri(scheme, uri, locator=_locator(uri, rest))  # type: ignore[arg-type]
+    if scheme in NMEA_KINDS:
+        return _nmea(uri, scheme, rest)
     if scheme == "loopback":
         if not _NAME.fullmatch(rest):
             raise TargetUriError(uri, "a loopback name uses letters, digits and _ . - /")
         return TargetUri("loopback", uri, name=rest)
     raise TargetUriError(uri, f"unknown scheme {scheme!r}")
+
+
+def _nmea(uri: str, scheme: str, rest: str) -> TargetUri:
+    """``nmea+udp://HOST:PORT``, ``nmea+tcp://HOST:PORT``, ``nmea+serial:///dev/ttyX``, each ``?options``."""
+    where, _, query = rest.partition("?")
+    opts: dict[str, str] = {}
+    for item in filter(None, query.split("&")):
+        key, eq, value = item.partition("=")
+        if not eq or key not in _NMEA_OPTIONS[scheme]:
+            raise TargetUriError(uri, f"option {item!r}: {scheme} takes {', '.join(k + '=...' for k in _NMEA_OPTIONS[scheme])}")
+        if key in opts:
+            raise TargetUriError(uri, f"option {key!r} given twice")
+        opts[key] = value
+    mmsi = _int_option(uri, opts, "mmsi", 1, MMSI_MAX)
+    talker = opts.get("talker")
+    if talker is not None and not _TALKER.fullmatch(talker):
+        raise TargetUriError(uri, f"talker {talker!r}: expected two capital letters, e.g. GP or GN")
+    gpsd = opts.get("gpsd", "0")
+    if gpsd not in ("0", "1", "true", "false"):
+        raise TargetUriError(uri, f"gpsd {gpsd!r}: expected 1 or 0")
+    baud = _int_option(uri, opts, "baud", 50, 4_000_000)
+    common = {"mmsi": mmsi, "talker": talker, "gpsd": gpsd in ("1", "true"), "baud": baud or DEFAULT_SERIAL_BAUD}
+    if scheme == "nmea+serial":
+        if not _DEVICE.fullmatch(where):
+            raise TargetUriError(uri, "a serial device is written nmea+serial:///dev/ttyX")
+        return TargetUri("nmea+serial", uri, name=where, **common)  # type: ignore[arg-type]
+    host, port = _host_port(uri, where)
+    return TargetUri(scheme, uri, host=host, port=port, **common)  # type: ignore[arg-type]
+
+
+def _int_option(uri: str, opts: dict[str, str], key: str, lo: int, hi: int) -> int | None:
+    text = opts.get(key)
+    if text is None:
+        return None
+    if not (text.isascii() and text.isdigit()) or not lo <= int(text) <= hi:
+        raise TargetUriError(uri, f"{key} {text!r}: expected an integer in {lo}..{hi}")
+    return int(text)

@@ -10,7 +10,7 @@ Each section validates itself in ``__post_init__`` by raising
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -18,6 +18,7 @@ import numpy as np
 from rmpf_link.config.checks import non_negative, positive
 from rmpf_link.config.loader import InvalidValue
 from rmpf_link.config.sim import DemoConfig, TargetSimConfig, VehicleSimConfig
+from rmpf_link.config.team import TeamConfig
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -173,12 +174,44 @@ class PathConfig:
             raise InvalidValue("line_direction", list(self.line_direction), "expected a non-zero 2- or 3-vector")
 
     @property
+    def gamma_period(self) -> float | None:
+        """The gamma after which a closed path repeats (2 pi R for circles, which are arc-length); None: open."""
+        if self.type in ("circle", "tilted_circle", "lemniscate"):
+            return 2.0 * math.pi * self.radius_m
+        if self.type == "ellipse":
+            return 2.0 * math.pi * self.semi_major_m
+        return None
+
+    @property
     def n(self) -> int:
         if self.type in ("helix", "tilted_circle"):
             return 3
         if self.type in ("line", "point"):
             return len(self.offset_m if self.type == "point" else self.line_direction)
         return 2
+
+
+# ----------------------------------------------------------------------------- feed defaults
+
+
+@dataclass(frozen=True)
+class FeedDefaults:
+    """What ``estimator.timeout_s`` and ``target_link.max_age_s`` are when left unset, per target feed."""
+
+    timeout_s: float  # estimator: no sample for this long -> the target is lost (held)
+    max_age_s: float  # intake: a sample older than this on arrival is stale
+
+
+FEED_DEFAULTS: dict[str, FeedDefaults] = {
+    "rmpf": FeedDefaults(10.0, 2.0),  # our wire format at ~1 Hz: the paper's 10 s timeout
+    "mavlink": FeedDefaults(10.0, 2.0),  # FOLLOW_TARGET / GLOBAL_POSITION_INT at ~1 Hz
+    # AIS: Class A reports every 2-10 s underway, Class B every 30 s; 65 s tolerates one lost
+    # Class B report (or six lost Class A ones); the report time is rebuilt from a UTC second
+    # and shore / network receivers add seconds of delay, hence 5 s (docs/marine.md)
+    "ais": FeedDefaults(65.0, 5.0),
+    "nmea": FeedDefaults(10.0, 2.0),  # a GPS's GGA/RMC at 1 Hz or faster
+}
+"""Per-feed defaults (the feed is the target URI's, :attr:`rmpf_link.codec.target_uri.TargetUri.feed`)."""
 
 
 # ----------------------------------------------------------------------------- estimator
@@ -197,8 +230,11 @@ class EstimatorConfig:
     init_std_heading_rad: float = 1.0
     init_std_vel_m_s: float = 0.1
     init_std_yaw_rate_rad_s: float = 0.1
-    timeout_s: float = 10.0  # then: held at the last received pose, zero velocities
+    timeout_s: float | None = None  # then: held at the last received pose, zero velocities; None: the feed's default
     history_s: float = 5.0  # how late a sample may be and still be fused at its source time
+    fuse_reported_velocity: bool = True  # fuse the velocity / rate of turn a feed reports (off: the paper's pose-only filter)
+    meas_var_vel_m2_s2: float = 0.01  # reported ground velocity (SOG/COG, wire velocity), per axis
+    meas_var_yaw_rate_rad2_s2: float = 1e-4  # reported rate of turn (AIS ROT)
     # ct_ekf only (IMM of a cruise and a manoeuvre coordinated-turn EKF; see estimation/ct_ekf.py):
     # continuous white-noise PSDs on speed, yaw rate and drift, so it is tick-rate independent
     ct_cruise_speed_psd_m2_s3: float = 2e-5
@@ -228,12 +264,19 @@ class EstimatorConfig:
             "init_std_heading_rad",
             "init_std_vel_m_s",
             "init_std_yaw_rate_rad_s",
-            "timeout_s",
+            "meas_var_vel_m2_s2",
+            "meas_var_yaw_rate_rad2_s2",
         ):
             positive(name, getattr(self, name))
+        if self.timeout_s is not None:
+            positive("timeout_s", self.timeout_s)
         non_negative("history_s", self.history_s)
         non_negative("ct_current_psd_m2_s3", self.ct_current_psd_m2_s3)
         non_negative("ct_init_std_current_m_s", self.ct_init_std_current_m_s)
+
+    def timeout_for(self, feed: str) -> float:
+        """``timeout_s``, or the feed's default (:data:`FEED_DEFAULTS`) when it is unset."""
+        return self.timeout_s if self.timeout_s is not None else FEED_DEFAULTS[feed].timeout_s
 
 
 # ----------------------------------------------------------------------------- links
@@ -247,7 +290,7 @@ class TargetLinkConfig:
     key_expr: str = "rmpf/target/pose"
     hmac_key_file: str | None = None
     zenoh_config_file: str | None = None  # JSON/YAML merged into the Zenoh session config (access_control, TLS)
-    max_age_s: float = 2.0  # older samples (after clock-offset correction) are stale
+    max_age_s: float | None = None  # older samples (after clock-offset correction) are stale; None: the feed's default
     max_target_speed_m_s: float = 5.0  # plausibility gate: the target cannot move faster
     gate_margin_m: float = 10.0  # plus this (noise, GPS glitches)
 
@@ -260,9 +303,25 @@ class TargetLinkConfig:
             raise InvalidValue("uri", self.uri, f"{exc.reason}; expected one of: {ALLOWED_FORMS}") from None
         if not self.key_expr:
             raise InvalidValue("key_expr", self.key_expr, "expected a non-empty Zenoh key expression")
-        for name in ("max_age_s", "max_target_speed_m_s"):
-            positive(name, getattr(self, name))
+        if self.max_age_s is not None:
+            positive("max_age_s", self.max_age_s)
+        positive("max_target_speed_m_s", self.max_target_speed_m_s)
+        if self.hmac_key_file is not None and self.uri.startswith("nmea+"):
+            raise InvalidValue(
+                "hmac_key_file", self.hmac_key_file, "expected null with an nmea+ URI: AIS and NMEA 0183 carry no signature"
+            )
         non_negative("gate_margin_m", self.gate_margin_m)
+
+    @property
+    def feed(self) -> str:
+        """The kind of feed ``uri`` names: ``rmpf``, ``mavlink``, ``ais`` or ``nmea`` (:data:`FEED_DEFAULTS`)."""
+        from rmpf_link.codec.target_uri import parse_target_uri
+
+        return parse_target_uri(self.uri).feed
+
+    def max_age_for(self, feed: str) -> float:
+        """``max_age_s``, or the feed's default when it is unset."""
+        return self.max_age_s if self.max_age_s is not None else FEED_DEFAULTS[feed].max_age_s
 
 
 @dataclass(frozen=True)
@@ -376,9 +435,23 @@ class Config:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     daemon: DaemonConfig = field(default_factory=DaemonConfig)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    team: TeamConfig = field(default_factory=TeamConfig)
     vehicle_sim: VehicleSimConfig = field(default_factory=VehicleSimConfig)
     target_sim: TargetSimConfig = field(default_factory=TargetSimConfig)
     demo: DemoConfig = field(default_factory=DemoConfig)
+
+    def with_feed_defaults(self) -> Config:
+        """This configuration with the unset per-feed values filled in for ``target_link.uri``'s feed.
+
+        Done where the daemon's parts are built (the guidance), not here in ``__post_init__``, so
+        ``dataclasses.replace`` of the URI never carries the previous feed's values along.
+        """
+        feed = self.target_link.feed
+        return replace(
+            self,
+            estimator=replace(self.estimator, timeout_s=self.estimator.timeout_for(feed)),
+            target_link=replace(self.target_link, max_age_s=self.target_link.max_age_for(feed)),
+        )
 
     def __post_init__(self) -> None:
         if self.path.n != self.controller.n:
@@ -402,6 +475,30 @@ class Config:
             )
         if self.controller.n == 3:
             self._check_3d()
+        if self.team.enabled:
+            self._check_team()
+
+    def _check_team(self) -> None:
+        """The team's spacing fits the path and its coordination never runs a member backwards (docs/team.md)."""
+        t, period = self.team, self.path.gamma_period
+        gd = self.controller.gamma_dot_d_m_s
+        if t.max_rate_m_s >= gd:
+            raise InvalidValue(
+                "team.max_rate_m_s", t.max_rate_m_s,
+                f"expected less than controller.gamma_dot_d_m_s ({gd:g}): coordination must never stop or reverse a member",
+            )  # fmt: skip
+        if t.spacing_m is None:
+            if period is None and t.members > 1:
+                raise InvalidValue(
+                    "team.spacing_m", None, f"an open path ({self.path.type}) has no even spacing: give one offset per member"
+                )
+            return
+        if period is not None and not all(0.0 <= x < period for x in t.spacing_m):
+            raise InvalidValue(
+                "team.spacing_m", list(t.spacing_m), f"expected offsets in [0, {period:.4g}) (the {self.path.type}'s length)"
+            )
+        if len(set(t.spacing_m)) != len(t.spacing_m):
+            raise InvalidValue("team.spacing_m", list(t.spacing_m), "expected a different offset for each member")
 
     def _check_3d(self) -> None:
         """3D flies the upright frame of docs/3d.md: epsilon along the body x axis, a NED-velocity setpoint."""

@@ -255,6 +255,12 @@ class TargetSimConfig:
     origin_lat_deg: float = 41.1850  # the NED origin (WGS84) for wgs84 samples and MAVLink
     origin_lon_deg: float = -8.7040
     origin_alt_m: float = 0.0
+    ais_class: Literal["a", "b"] = "a"  # nmea+*?mmsi=N: AIS Class A (type 1, 5) or Class B (type 18, 24)
+    ais_interval_s: float | None = None  # None: the class's reporting schedule (ITU-R M.1371); else a fixed interval
+    ais_static_period_s: float = 360.0  # static data (name, dimensions) this often (0: never)
+    vessel_name: str = "RMPF TARGET"
+    vessel_dimensions_m: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)  # AIS A, B, C, D (antenna to bow/stern/port/starboard); 0: unknown
+    nmea_talker: str = "GP"  # nmea+* without mmsi: the GPS sentences' talker
     mavlink_message: Literal["follow_target", "global_position_int"] = "follow_target"
     mavlink_system_id: int = 2
     mavlink_component_id: int = 1
@@ -322,6 +328,13 @@ class TargetSimConfig:
             raise InvalidValue("origin_lon_deg", self.origin_lon_deg, "expected a longitude in -180..180")
         if not 0 <= self.source_id <= 0xFFFFFFFF:
             raise InvalidValue("source_id", self.source_id, "expected an integer in 0..4294967295")
+        if self.ais_interval_s is not None:
+            positive("ais_interval_s", self.ais_interval_s)
+        non_negative("ais_static_period_s", self.ais_static_period_s)
+        if len(self.vessel_dimensions_m) != 4 or not all(0.0 <= d <= 511.0 for d in self.vessel_dimensions_m):
+            raise InvalidValue("vessel_dimensions_m", list(self.vessel_dimensions_m), "expected 4 values A, B, C, D in 0..511 m")
+        if not (len(self.nmea_talker) == 2 and self.nmea_talker.isascii() and self.nmea_talker.isupper()):
+            raise InvalidValue("nmea_talker", self.nmea_talker, "expected two capital letters, e.g. GP or GN")
         if not 1 <= self.mavlink_system_id <= 255:
             raise InvalidValue("mavlink_system_id", self.mavlink_system_id, "expected an integer in 1..255")
         if not 0 <= self.mavlink_component_id <= 255:

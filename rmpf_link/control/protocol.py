@@ -23,8 +23,17 @@ class Controller(Protocol):
     @state.setter
     def state(self, st: ControllerState) -> None: ...
 
-    def step(self, pose: VehiclePose, target: TargetState, dt: float) -> StepOutput:
-        """One tick; ``dt`` is the time since the previous one (0 on the first)."""
+    @property
+    def gamma(self) -> float:
+        """The path parameter now."""
+        ...
+
+    def step(self, pose: VehiclePose, target: TargetState, dt: float, nominal_m_s: float | None = None) -> StepOutput:
+        """One tick; ``dt`` is the time since the previous one (0 on the first).
+
+        ``nominal_m_s`` replaces gamma_dot_d in the path dynamics (5) for this tick (a team's
+        coordination, docs/team.md); None: gamma_dot_d.
+        """
         ...
 
     def reset(self, gamma0: float = 0.0) -> None:

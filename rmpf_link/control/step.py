@@ -97,8 +97,13 @@ def mpf_step(
     pose: VehiclePose,
     target: TargetState,
     dt: float,
+    nominal_m_s: float | None = None,
 ) -> tuple[ControllerState, StepOutput]:
-    """One tick; ``dt`` is the time since the previous tick (0 on the first)."""
+    """One tick; ``dt`` is the time since the previous tick (0 on the first).
+
+    ``nominal_m_s`` replaces gamma_dot_d in (5): a team's coordination ((T-3) of docs/team.md);
+    None: gamma_dot_d.
+    """
     n = params.n
     use_do = params.law == "fosm_do"
     obs = _observer_update(params, state, pose, dt) if use_do else state.observer
@@ -113,7 +118,7 @@ def mpf_step(
         g_err = laws.g_err_sat(eta, params.k_eta)
     else:
         g_err = laws.g_err_smooth_dead_zone(eta, params.k_eta, params.gamma_dot_d_m_s, params.dead_zone_delta)
-    gamma_dot = params.gamma_dot_d_m_s + g_err
+    gamma_dot = (params.gamma_dot_d_m_s if nominal_m_s is None else nominal_m_s) + g_err
 
     w_v = laws.fosm_term(e_v, params.rho_effective, params.boundary_layer_m)
     if use_do and obs is not None:
@@ -161,8 +166,13 @@ class MPFController:
         """Restart the manoeuvre: gamma and the observers reset (as the authors' code does)."""
         self.state = initial_state(gamma0)
 
-    def step(self, pose: VehiclePose, target: TargetState, dt: float) -> StepOutput:
-        self.state, out = mpf_step(self.params, self.path, self.state, pose, target, dt)
+    @property
+    def gamma(self) -> float:
+        """The path parameter now."""
+        return self.state.gamma
+
+    def step(self, pose: VehiclePose, target: TargetState, dt: float, nominal_m_s: float | None = None) -> StepOutput:
+        self.state, out = mpf_step(self.params, self.path, self.state, pose, target, dt, nominal_m_s)
         return out
 
     def set_last_command(self, u_sent: Array) -> None:

@@ -43,6 +43,18 @@ class LogSink(Protocol):
     def log_mavlink(self, raw: bytes, t_unix_s: float) -> None: ...
 
 
+class TeamLink(Protocol):
+    """Where this member's team messages go (rmpf_link.links.team); must not block."""
+
+    def publish(self, payload: bytes) -> None: ...
+
+
+class TickViewer(Protocol):
+    """Sees every tick after it was sent and logged (rmpf_link.viewing.sink.TickViewer); must not block."""
+
+    def on_tick(self, out: TickOutput, now_s: float) -> None: ...
+
+
 @dataclass
 class LoopStats:
     ticks: int = 0
@@ -68,7 +80,8 @@ class GuidanceLoop:
 
     ``wait(seconds)`` sleeps between deadlines (default ``clock.sleep``; the daemon passes
     :meth:`~rmpf_link.daemon.stop_signals.StopSignals.wait`, so a stop signal ends the sleep at once). Open the target link with
-    :meth:`on_target_datum` as its sink.
+    :meth:`on_target_datum` as its sink. ``viewer`` (optional) sees each tick's output after it was
+    sent and logged: the Foxglove view and ``flight.mcap`` (:mod:`rmpf_link.viewing.sink`).
     """
 
     def __init__(
@@ -79,8 +92,10 @@ class GuidanceLoop:
         log: LogSink | None = None,
         on_event: Callable[[str], None] | None = None,
         wait: Callable[[float], object] | None = None,
+        viewer: TickViewer | None = None,
     ) -> None:
         self.engine = engine
+        self.viewer = viewer
         self.mavlink = mavlink
         self.clock = clock
         self.log = log
@@ -90,6 +105,7 @@ class GuidanceLoop:
         self.stats = LoopStats()
         self.last_output: TickOutput | None = None
         self._lock = threading.Lock()  # the engine is shared by the loop thread and the target link's thread
+        self.team_link: TeamLink | None = None  # set when a team is configured (docs/team.md)
 
     # ------------------------------------------------------------------ inputs
     def on_target_datum(self, d: TargetDatum) -> None:
@@ -97,6 +113,12 @@ class GuidanceLoop:
         offset = self.clock.wall() - self.clock.monotonic()
         with self._lock:
             self.engine.on_target_datum(d, d.arrival_s, offset)
+
+    def on_team_bytes(self, payload: bytes, arrival_s: float) -> None:
+        """The team link's sink (any thread): hold the report for the coordination, or count its rejection."""
+        offset = self.clock.wall() - self.clock.monotonic()
+        with self._lock:
+            self.engine.on_team_bytes(payload, arrival_s, offset)
 
     def pump(self) -> None:
         """Absorb every MAVLink frame that has arrived, without blocking."""
@@ -115,9 +137,11 @@ class GuidanceLoop:
     def tick(self) -> TickOutput:
         """One control tick at the current time: compute, send, log."""
         now = self.clock.monotonic()
-        with self._lock:
-            out = self.engine.tick(now)
         wall = self.clock.wall()
+        with self._lock:
+            out = self.engine.tick(now, wall - now)
+        if out.team_payload is not None and self.team_link is not None:
+            self.team_link.publish(out.team_payload)
         for msg in out.messages:
             raw = self.mavlink.send(msg)
             if self.log is not None:
@@ -129,6 +153,8 @@ class GuidanceLoop:
         if self.on_event is not None:
             for line in out.log_lines:
                 self.on_event(line)
+        if self.viewer is not None:
+            self.viewer.on_tick(out, now)
         self.stats.ticks += 1
         self.last_output = out
         return out

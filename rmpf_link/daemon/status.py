@@ -1,7 +1,7 @@
 """``LOGDIR/status.json``: the running daemon's state, rewritten once a second for ``rmpf-link health``.
 
 The file holds the engagement state, whether the daemon stopped, the wall time it was written,
-the autopilot heartbeat age and the target link's counters. It is written atomically (write a
+the autopilot heartbeat age, the target link's counters and which feed (and vessel) the target is. It is written atomically (write a
 temporary file, then rename), so a reader never sees a torn file.
 """
 
@@ -41,6 +41,7 @@ class StatusWriter:
             "target_samples_accepted": g.intake.accepted,
             "target_samples_rejected": g.intake.rejected_total,
             "target_samples_lost": g.intake.lost_seq,
+            "target_feed": engine.target_feed(),  # which feed and vessel (docs/marine.md)
             "mpf_error_m": g.last_error_m,
             "pid": os.getpid(),
         }

@@ -5,7 +5,10 @@ for turning targets (``ct_ekf``), on shared Kalman equations, history and timeou
 (``base``) and types (``types``). Both share one interface
 (:class:`~rmpf_link.estimation.types.TargetEstimator`): ``predict(t)`` every control tick,
 ``update(meas)`` when a pose sample arrives (fused at its source time, late or not),
-``estimate(t)`` with the paper's 10 s timeout fallback, ``counters``, ``reset()``. Pure: time is
+``estimate(t)`` with the timeout fallback (the paper's 10 s; per feed, see
+:data:`rmpf_link.config.schema.FEED_DEFAULTS`), ``counters``, ``reset()``, ``translate(d)``. A
+sample's reported velocity and rate of turn are fused when present (course and heading are
+separate states in both filters). Pure: time is
 an argument, nothing here reads a clock or touches I/O. It may import :mod:`rmpf_link.model`
 (poses, geometry), :mod:`rmpf_link.config` (its section's type), numpy and filterpy; nothing
 downstream (control, safety, guidance) and nothing of the shell.

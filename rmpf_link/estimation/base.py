@@ -31,6 +31,15 @@ Sample handling (:class:`HistoryEstimator`), the same for both filters:
   while the controller has been seeing the held pose; restarting from the measurement gives
   the same well-understood transient as at start-up.
 
+Reported parts (beyond the paper's Sec. IV-B, which measures the pose only): a sample may carry a
+ground velocity, a rate of turn, or no heading (:class:`~rmpf_link.estimation.types.TargetMeasurement`).
+With ``fuse_reported_velocity`` the rates are fused with ``meas_var_vel_m2_s2`` /
+``meas_var_yaw_rate_rad2_s2`` by the model's :meth:`PlanarModel.update_reported` (also at the
+first sample, after the pose has started the filter); a missing heading is not fused. A sample
+with none of these takes the model's pose update, so a pose-only stream is fused exactly as
+before. :meth:`HistoryEstimator.translate` moves the reference point (an AIS antenna's offset
+learned late) through the state, the history and the held pose.
+
 Depth: a measured z (down) drives a separate 2-state constant-velocity filter ``[z, v_z]``
 (piecewise-constant white acceleration of variance ``process_var_pos``, measurement variance
 ``meas_var_pos_m2``, initial standard deviations ``init_std_pos_m`` / ``init_std_vel_m_s``),
@@ -43,6 +52,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections import deque
+from dataclasses import replace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -50,7 +60,7 @@ from filterpy.kalman import predict as fp_predict
 from filterpy.kalman import update as fp_update
 
 from rmpf_link.config.schema import EstimatorConfig
-from rmpf_link.estimation.types import COUNTER_NAMES, TargetEstimate, TargetMeasurement, UpdateResult
+from rmpf_link.estimation.types import COUNTER_NAMES, Reported, TargetEstimate, TargetMeasurement, UpdateResult
 from rmpf_link.model.geometry import Array, wrap_angle_rad
 
 FilterState = tuple[Array, Array]
@@ -92,6 +102,27 @@ def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tupl
     s_inv = np.linalg.inv(P[:m, :m] + R)
     x_new, p_new = kf_update_leading(x, P, z, R)
     return x_new, p_new, y, s_inv
+
+
+def kf_update_linearised(x: Array, P: Array, y: Array, H: Array, R: Array) -> tuple[Array, Array, Array]:
+    """Update with innovation ``y = z - h(x)`` and Jacobian ``H`` (linear: ``h(x) = H x``), Joseph form.
+
+    K = P H^T S^-1 with S = H P H^T + R; x + K y; (I - K H) P (I - K H)^T + K R K^T, symmetrised.
+    Returns ``(x, P, S^-1)``. Used for the partial measurements of reported velocity, rate of
+    turn and a missing heading (the rows actually reported).
+    """
+    s_inv = np.linalg.inv(H @ P @ H.T + R)
+    K = P @ H.T @ s_inv
+    i_kh = np.eye(x.shape[0]) - K @ H
+    p_new = i_kh @ P @ i_kh.T + K @ R @ K.T
+    return x + K @ y, 0.5 * (p_new + p_new.T), s_inv
+
+
+def translate_state(s: FilterState, d_ne_m: Array) -> FilterState:
+    """``(x, P)`` with the position states (the first two) moved by ``d_ne_m``; P unchanged."""
+    x = s[0].copy()
+    x[:2] += d_ne_m
+    return x, s[1]
 
 
 def wrapped_heading_measurement(z_heading_rad: float, heading_hat_rad: float) -> float:
@@ -171,6 +202,14 @@ class PlanarModel(ABC):
     def update(self, s: Any, pos_ne_m: Array, heading_rad: float) -> Any:
         """Fuse a position (north, east) and heading sample."""
 
+    def update_reported(self, s: Any, pos_ne_m: Array, heading_rad: float, rep: Reported) -> Any:
+        """Fuse the parts of a sample that ``rep`` selects (reported velocity, rate of turn, ...)."""
+        raise NotImplementedError(f"{type(self).__name__} does not fuse reported velocity")
+
+    def translate(self, s: Any, d_ne_m: Array) -> Any:
+        """The state moved by ``d_ne_m`` (north, east): a new origin of the target frame, nothing else changed."""
+        raise NotImplementedError(f"{type(self).__name__} cannot be translated")
+
     @abstractmethod
     def readout(self, s: Any) -> PlanarReadout:
         """Position, heading, velocity, yaw rate and covariance of a state."""
@@ -193,6 +232,7 @@ class HistoryEstimator:
     def __init__(self, cfg: EstimatorConfig, model: PlanarModel) -> None:
         self.cfg = cfg
         self.model = model
+        self.timeout_s = cfg.timeout_for("rmpf")  # unset: the wire format's default (the daemon sets the feed's)
         self._depth = DepthFilter(cfg)
         self.counters: dict[str, int] = {}
         self.reset()
@@ -234,7 +274,7 @@ class HistoryEstimator:
         if self._t_fused is None:
             self._fuse(meas, initialise=True)
             return self._count(UpdateResult.FUSED, "fused")
-        if t - self._t_fused > self.cfg.timeout_s:
+        if t - self._t_fused > self.timeout_s:
             if not self._outage_counted:
                 self.counters["timeouts"] += 1
             self._outage_counted = False
@@ -243,6 +283,25 @@ class HistoryEstimator:
         late = self._t is not None and t < self._t
         self._fuse(meas, initialise=False)
         return self._count(UpdateResult.FUSED_LATE, "fused_late") if late else self._count(UpdateResult.FUSED, "fused")
+
+    def translate(self, d_ne_m: Array) -> None:
+        """Move the target's reference point by ``d_ne_m`` (north, east) in the state, the history and the held pose.
+
+        For a feed that learns where its position is measured on the target (an AIS antenna's
+        offset from the hull centre): the samples after it are of the new point, the filter
+        continues without a jump.
+        """
+        d = np.asarray(d_ne_m, dtype=float)[:2]
+        if self._planar is None:
+            return
+        self._planar = self.model.translate(self._planar, d)
+        self._history = deque(
+            e if e.planar is None else e._replace(planar=self.model.translate(e.planar, d)) for e in self._history
+        )
+        if self._last_meas is not None:
+            pos = self._last_meas.pos_ned_m.copy()
+            pos[:2] += d
+            self._last_meas = replace(self._last_meas, pos_ned_m=pos)
 
     def estimate(self, t_s: float) -> TargetEstimate:
         """The state at the estimator's time (call :meth:`predict` first), or the timeout fallback at ``t_s``.
@@ -264,7 +323,7 @@ class HistoryEstimator:
             )
         age = t_s - self._t_fused
         z, vz = (float(self._depth_state[0][0]), float(self._depth_state[0][1])) if self._depth_state else (0.0, 0.0)
-        if age > self.cfg.timeout_s:
+        if age > self.timeout_s:
             if not self._outage_counted:
                 self.counters["timeouts"] += 1
                 self._outage_counted = True
@@ -295,6 +354,19 @@ class HistoryEstimator:
 
     # ------------------------------------------------------------------ internals
 
+    def _reported(self, meas: TargetMeasurement) -> Reported | None:
+        """What of ``meas`` goes beyond the pose (None: a plain pose sample, the paper's update).
+
+        Reported velocity and rate of turn only with ``fuse_reported_velocity``; a sample
+        without a measured heading fuses its position (and rates) only.
+        """
+        fuse = self.cfg.fuse_reported_velocity
+        vel = meas.vel_ne_m_s if fuse else None
+        rate = meas.yaw_rate_rad_s if fuse else None
+        if vel is None and rate is None and meas.heading_measured:
+            return None
+        return Reported(True, meas.heading_measured, vel, rate)
+
     def _count(self, result: UpdateResult, counter: str) -> UpdateResult:
         self.counters[counter] += 1
         return result
@@ -309,7 +381,7 @@ class HistoryEstimator:
 
     def _advance(self, t: float) -> None:
         """Move the estimator's time to ``t`` (> current) and record it; not propagated while lost."""
-        if self._planar is not None and self._t_fused is not None and t - self._t_fused <= self.cfg.timeout_s:
+        if self._planar is not None and self._t_fused is not None and t - self._t_fused <= self.timeout_s:
             self._planar, self._depth_state = self._propagate(self._planar, self._depth_state, t - self._t_state)
             self._t_state = t
         self._t = t
@@ -332,14 +404,22 @@ class HistoryEstimator:
             replay.append(h.pop().t_s)
         replay.reverse()
         has_z = meas.pos_ned_m.shape[0] == 3
+        rep = self._reported(meas)
         if initialise:
             planar = self.model.initial(meas.pos_ned_m[:2], float(meas.heading_rad))
+            if rep is not None and (rep.vel_ne_m_s is not None or rep.yaw_rate_rad_s is not None):
+                # the reported rates start the filter too (the pose is already in its initial state)
+                rates = rep._replace(position=False, heading=False)
+                planar = self.model.update_reported(planar, meas.pos_ned_m[:2], float(meas.heading_rad), rates)
             depth = self._depth.initial(float(meas.pos_ned_m[2])) if has_z else None
         else:
             base = h[-1]  # exists: the entry of the last fused sample (or a later one) is at or before t
             planar, depth = self._propagate(base.planar, base.depth, t - base.t_state_s)
             assert planar is not None
-            planar = self.model.update(planar, meas.pos_ned_m[:2], float(meas.heading_rad))
+            if rep is None:  # the paper's pose measurement: unchanged
+                planar = self.model.update(planar, meas.pos_ned_m[:2], float(meas.heading_rad))
+            else:
+                planar = self.model.update_reported(planar, meas.pos_ned_m[:2], float(meas.heading_rad), rep)
             if has_z:
                 depth = self._depth.initial(float(meas.pos_ned_m[2])) if depth is None else self._depth.update(depth, float(meas.pos_ned_m[2]))
         self._planar, self._depth_state, self._t_state = planar, depth, t

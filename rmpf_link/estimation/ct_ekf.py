@@ -38,6 +38,10 @@ Both start from the first pose with ``u = r = c = 0``, standard deviations ``ini
 ``init_std_heading_rad``, ``ct_init_std_speed_m_s``, ``init_std_yaw_rate_rad_s``,
 ``ct_init_std_current_m_s``, model probabilities at the chain's stationary distribution.
 
+A feed that reports more than the pose (AIS, NMEA, the wire format's velocity) is fused by
+:meth:`CoordinatedTurnModel.update_reported`: the ground velocity ``u e(psi) + c`` (so a course
+other than the heading is the drift, never forced onto the heading) and the rate of turn ``r``.
+
 Accuracy against the paper's filter on the target of the paper scenario (Sec. IV-D) and on
 manoeuvring targets, and why one CT-EKF is not enough (hence the IMM): docs/paper.md, "Target
 estimators on the paper loiter" (``tests/unit/test_estimation_accuracy.py`` checks shorter runs
@@ -58,8 +62,11 @@ from rmpf_link.estimation.base import (
     PlanarModel,
     PlanarReadout,
     kf_update_leading_innovation,
+    kf_update_linearised,
+    translate_state,
     wrapped_heading_measurement,
 )
+from rmpf_link.estimation.types import Reported
 from rmpf_link.model.geometry import Array, wrap_angle_rad
 
 _LOG_2PI = math.log(2.0 * math.pi)
@@ -86,6 +93,8 @@ class CoordinatedTurnModel(PlanarModel):
         self.q_r = yaw_rate_psd_rad2_s3
         self.q_c = cfg.ct_current_psd_m2_s3
         self.R = np.diag([cfg.meas_var_pos_m2, cfg.meas_var_pos_m2, cfg.meas_var_heading_rad2])
+        self._var_pos, self._var_heading = cfg.meas_var_pos_m2, cfg.meas_var_heading_rad2
+        self._var_vel, self._var_rate = cfg.meas_var_vel_m2_s2, cfg.meas_var_yaw_rate_rad2_s2
         self.P0 = np.diag(
             [
                 cfg.init_std_pos_m**2,
@@ -171,6 +180,53 @@ class CoordinatedTurnModel(PlanarModel):
         loglik = -0.5 * (float(y @ s_inv @ y) - log_det_s_inv + 3.0 * _LOG_2PI)
         return (x, P), loglik
 
+    def update_reported(self, s: FilterState, pos_ne_m: Array, heading_rad: float, rep: Reported) -> FilterState:
+        return self.update_reported_likelihood(s, pos_ne_m, heading_rad, rep)[0]
+
+    def update_reported_likelihood(
+        self, s: FilterState, pos_ne_m: Array, heading_rad: float, rep: Reported
+    ) -> tuple[FilterState, float]:
+        """EKF update with the rows ``rep`` selects, and the log-likelihood of those rows.
+
+        Reported ground velocity: ``h(x) = u [cos psi, sin psi] + c`` (the course is not the
+        heading: the drift ``c`` carries the difference), Jacobian rows
+        ``[0, 0, -u sin psi, cos psi, 0, 1, 0]`` and ``[0, 0, u cos psi, sin psi, 0, 0, 1]``;
+        rate of turn: ``h = r``; position and heading as in :meth:`update`.
+        """
+        x, P = s
+        psi, u = float(x[2]), float(x[3])
+        c, sn = math.cos(psi), math.sin(psi)
+        rows: list[list[float]] = []
+        y: list[float] = []
+        var: list[float] = []
+        if rep.position:
+            rows += [[1.0, 0, 0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0, 0, 0]]
+            y += [float(pos_ne_m[0]) - float(x[0]), float(pos_ne_m[1]) - float(x[1])]
+            var += [self._var_pos, self._var_pos]
+        if rep.heading:
+            rows.append([0, 0, 1.0, 0, 0, 0, 0])
+            y.append(wrap_angle_rad(heading_rad - psi))
+            var.append(self._var_heading)
+        if rep.vel_ne_m_s is not None:
+            rows += [[0, 0, -u * sn, c, 0, 1.0, 0], [0, 0, u * c, sn, 0, 0, 1.0]]
+            y += [float(rep.vel_ne_m_s[0]) - (u * c + float(x[5])), float(rep.vel_ne_m_s[1]) - (u * sn + float(x[6]))]
+            var += [self._var_vel, self._var_vel]
+        if rep.yaw_rate_rad_s is not None:
+            rows.append([0, 0, 0, 0, 1.0, 0, 0])
+            y.append(float(rep.yaw_rate_rad_s) - float(x[4]))
+            var.append(self._var_rate)
+        if not rows:
+            return s, 0.0
+        yv = np.array(y)
+        x_new, p_new, s_inv = kf_update_linearised(x, P, yv, np.array(rows), np.diag(var))
+        x_new[2] = wrap_angle_rad(x_new[2])
+        log_det_s_inv = float(np.linalg.slogdet(s_inv)[1])
+        loglik = -0.5 * (float(yv @ s_inv @ yv) - log_det_s_inv + len(y) * _LOG_2PI)
+        return (x_new, p_new), loglik
+
+    def translate(self, s: FilterState, d_ne_m: Array) -> FilterState:
+        return translate_state(s, d_ne_m)
+
     def readout(self, s: FilterState) -> PlanarReadout:
         x = s[0]
         psi, u = float(x[2]), float(x[3])
@@ -230,6 +286,12 @@ class InteractingCTModel(PlanarModel):
         return IMMState((m0.predict(f0, dt), m1.predict(f1, dt)), s.mu, s.since_update_s + dt)
 
     def update(self, s: IMMState, pos_ne_m: Array, heading_rad: float) -> IMMState:
+        return self._imm_update(s, pos_ne_m, heading_rad, None)
+
+    def update_reported(self, s: IMMState, pos_ne_m: Array, heading_rad: float, rep: Reported) -> IMMState:
+        return self._imm_update(s, pos_ne_m, heading_rad, rep)
+
+    def _imm_update(self, s: IMMState, pos_ne_m: Array, heading_rad: float, rep: Reported | None) -> IMMState:
         pi = self.transition_matrix(s.since_update_s)
         mu = np.maximum(s.mu, _MU_FLOOR)  # no model is ever ruled out: no lock-out, and c > 0 below
         mu = mu / mu.sum()
@@ -239,9 +301,18 @@ class InteractingCTModel(PlanarModel):
             mix_two(f0, f1, float(pi[0, 0] * mu[0] / c[0]), float(f0[0][2])),
             mix_two(f0, f1, float(pi[0, 1] * mu[0] / c[1]), float(f1[0][2])),
         )
-        (g0, l0), (g1, l1) = (m.update_likelihood(f, pos_ne_m, heading_rad) for m, f in zip(self.models, mixed))
+        if rep is None:  # the pose sample
+            (g0, l0), (g1, l1) = (m.update_likelihood(f, pos_ne_m, heading_rad) for m, f in zip(self.models, mixed))
+        else:
+            (g0, l0), (g1, l1) = (
+                m.update_reported_likelihood(f, pos_ne_m, heading_rad, rep) for m, f in zip(self.models, mixed)
+            )
         w = c * np.exp(np.array([l0, l1]) - max(l0, l1))  # the likelier model's factor is 1: w.sum() > 0
         return IMMState((g0, g1), w / w.sum(), 0.0)
+
+    def translate(self, s: IMMState, d_ne_m: Array) -> IMMState:
+        m0, m1 = self.models
+        return IMMState((m0.translate(s.filters[0], d_ne_m), m1.translate(s.filters[1], d_ne_m)), s.mu, s.since_update_s)
 
     def readout(self, s: IMMState) -> PlanarReadout:
         if self._last[0] is s and self._last[1] is not None:

@@ -17,6 +17,11 @@ with ``a``, ``alpha`` white; discretised for the actual ``dt`` of every call:
 * ``P0 = diag(2^2, 2^2, 1^2, 0.1^2, 0.1^2, 0.1^2)`` (the ``init_std_*``); the first sample
   sets x, y, psi, velocities zero.
 
+Beyond the paper (a feed that reports more than the pose, :meth:`PaperCVModel.update_reported`):
+a reported ground velocity measures ``[v_x, v_y]`` (``meas_var_vel_m2_s2`` per axis) and a
+reported rate of turn ``omega`` (``meas_var_yaw_rate_rad2_s2``); a sample without a heading
+fuses only what it has. A pose-only sample takes exactly the update above.
+
 Predicted every control tick, updated when a sample arrives. Note that the discrete-noise
 ``Q`` is not additive in ``dt``: ten 0.1 s predictions inject ~1/10 of the velocity noise of
 one 1 s prediction, so this filter's bandwidth depends on the tick rate (as in the authors'
@@ -39,8 +44,11 @@ from rmpf_link.estimation.base import (
     PlanarReadout,
     kf_predict,
     kf_update_leading,
+    kf_update_linearised,
+    translate_state,
     wrapped_heading_measurement,
 )
+from rmpf_link.estimation.types import Reported
 from rmpf_link.model.geometry import Array, wrap_angle_rad
 
 _N = 6
@@ -62,6 +70,8 @@ class PaperCVModel(PlanarModel):
             self._q2[j, j] = v
             self._shift[i, j] = 1.0
         self.R = np.diag([cfg.meas_var_pos_m2, cfg.meas_var_pos_m2, cfg.meas_var_heading_rad2])
+        self._var_pos, self._var_heading = cfg.meas_var_pos_m2, cfg.meas_var_heading_rad2
+        self._var_vel, self._var_rate = cfg.meas_var_vel_m2_s2, cfg.meas_var_yaw_rate_rad2_s2
         self.P0 = np.diag(
             [
                 cfg.init_std_pos_m**2,
@@ -105,6 +115,43 @@ class PaperCVModel(PlanarModel):
         x, P = kf_update_leading(x, s[1], z, self.R)
         x[2] = wrap_angle_rad(x[2])
         return x, P
+
+    def update_reported(self, s: FilterState, pos_ne_m: Array, heading_rad: float, rep: Reported) -> FilterState:
+        """Fuse the rows ``rep`` selects: position, heading, reported velocity ``[v_x, v_y]``, rate of turn ``omega``.
+
+        Still linear (``H`` = the selected rows of I_6): the velocity states are the course and
+        speed over ground and ``psi`` the heading, so course and heading stay separate and
+        nothing assumes motion along the heading.
+        """
+        x, P = s
+        rows: list[int] = []
+        z: list[float] = []
+        var: list[float] = []
+        if rep.position:
+            rows += [0, 1]
+            z += [float(pos_ne_m[0]), float(pos_ne_m[1])]
+            var += [self._var_pos, self._var_pos]
+        if rep.heading:
+            rows.append(2)
+            z.append(wrapped_heading_measurement(heading_rad, float(x[2])))
+            var.append(self._var_heading)
+        if rep.vel_ne_m_s is not None:
+            rows += [3, 4]
+            z += [float(rep.vel_ne_m_s[0]), float(rep.vel_ne_m_s[1])]
+            var += [self._var_vel, self._var_vel]
+        if rep.yaw_rate_rad_s is not None:
+            rows.append(5)
+            z.append(float(rep.yaw_rate_rad_s))
+            var.append(self._var_rate)
+        if not rows:
+            return s
+        H = np.eye(_N)[rows]
+        x, P, _ = kf_update_linearised(x, P, np.array(z) - H @ x, H, np.diag(var))
+        x[2] = wrap_angle_rad(x[2])
+        return x, P
+
+    def translate(self, s: FilterState, d_ne_m: Array) -> FilterState:
+        return translate_state(s, d_ne_m)
 
     def readout(self, s: FilterState) -> PlanarReadout:
         x = s[0]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
 
@@ -28,22 +28,63 @@ one in exactly one of ``duplicates``, ``out_of_order``, ``too_old`` or ``invalid
 
 @dataclass(frozen=True, eq=False)
 class TargetMeasurement:
-    """One target pose sample: ``pos_ned_m`` (2,) or (3,) (z down optional), heading, source time."""
+    """One target sample: ``pos_ned_m`` (2,) or (3,) (z down optional), heading, source time.
+
+    What a feed reports besides the pose, each fused only when present (and, for the two
+    rates, when ``estimator.fuse_reported_velocity`` is on):
+
+    * ``vel_ne_m_s``: the reported ground velocity (north, east), i.e. speed and course over
+      ground; the course is *not* the heading (a drifting vessel moves sideways);
+    * ``yaw_rate_rad_s``: the reported rate of turn;
+    * ``heading_measured``: False when the feed reports no heading (AIS 511, a GPS without
+      HDT/THS): ``heading_rad`` is then a stand-in (the estimate) kept only for the timeout
+      fallback, and is not fused.
+
+    With none of them (the default) the sample is the paper's pose measurement and every
+    filter handles it exactly as before.
+    """
 
     t_s: float
     pos_ned_m: Array
     heading_rad: float
     seq: int | None = None
+    vel_ne_m_s: Array | None = None
+    yaw_rate_rad_s: float | None = None
+    heading_measured: bool = True
 
     def __post_init__(self) -> None:
         pos = np.asarray(self.pos_ned_m, dtype=float)
         if pos.shape not in ((2,), (3,)):
             raise ValueError(f"pos_ned_m: expected shape (2,) or (3,), found {pos.shape}")
         object.__setattr__(self, "pos_ned_m", pos)
+        if self.vel_ne_m_s is not None:
+            vel = np.asarray(self.vel_ne_m_s, dtype=float)
+            if vel.shape != (2,):
+                raise ValueError(f"vel_ne_m_s: expected shape (2,), found {vel.shape}")
+            object.__setattr__(self, "vel_ne_m_s", vel)
 
     def is_finite(self) -> bool:
         """All numbers finite (a non-finite sample is dropped and counted as ``invalid``)."""
-        return math.isfinite(self.t_s) and math.isfinite(self.heading_rad) and bool(np.all(np.isfinite(self.pos_ned_m)))
+        return (
+            math.isfinite(self.t_s)
+            and math.isfinite(self.heading_rad)
+            and bool(np.all(np.isfinite(self.pos_ned_m)))
+            and (self.vel_ne_m_s is None or bool(np.all(np.isfinite(self.vel_ne_m_s))))
+            and (self.yaw_rate_rad_s is None or math.isfinite(self.yaw_rate_rad_s))
+        )
+
+
+class Reported(NamedTuple):
+    """Which parts of a sample a filter fuses (built by the estimator from a :class:`TargetMeasurement`).
+
+    ``position``/``heading``: fuse the position / the heading; ``vel_ne_m_s`` / ``yaw_rate_rad_s``:
+    the reported ground velocity and rate of turn, or None.
+    """
+
+    position: bool
+    heading: bool
+    vel_ne_m_s: Array | None
+    yaw_rate_rad_s: float | None
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,4 +161,8 @@ class TargetEstimator(Protocol):
 
     def reset(self) -> None:
         """Back to uninitialised, history and counters cleared."""
+        ...
+
+    def translate(self, d_ne_m: Array) -> None:
+        """Move the target's reference point by ``d_ne_m`` (north, east): state, history and held pose."""
         ...

@@ -56,13 +56,16 @@ from typing import Any, Callable
 
 import numpy as np
 
+from rmpf_link.codec.marine import MarineFeed, OriginShift
 from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
 from rmpf_link.control import frame3d
+from rmpf_link.control.coordination import Coordination
 from rmpf_link.control import steering as steering_id
 from rmpf_link.guidance.intake import TargetDatum, Verdict
 from rmpf_link.guidance.record import tick_record
+from rmpf_link.guidance.team import TeamMember
 from rmpf_link.guidance.tick import Guidance, TickResult, VehicleStatus
 from rmpf_link.mavlink.autopilot_client import (
     SEVERITY_CRITICAL,
@@ -94,6 +97,7 @@ class TickOutput:
     result: TickResult
     log_lines: list[str]  # human-readable events (transitions, engage)
     build_record: Callable[[], dict[str, Any]] = field(repr=False)
+    team_payload: bytes | None = None  # this member's team message to publish now (docs/team.md), if one is due
 
     @functools.cached_property
     def record(self) -> dict[str, Any]:
@@ -111,11 +115,18 @@ class DaemonEngine:
     drive the same engine; neither adds logic of its own.
     """
 
-    def __init__(self, cfg: Config, hmac_key: bytes | None = None, auto_engage: bool | None = None) -> None:
+    def __init__(
+        self, cfg: Config, hmac_key: bytes | None = None, auto_engage: bool | None = None, team_key: bytes | None = None
+    ) -> None:
         self.cfg = cfg
         self.guidance = Guidance(cfg, hmac_key=hmac_key)
-        # MAVLink target messages carry no sequence number: no losses are counted from their seq
-        self.guidance.intake.sequenced = not parse_target_uri(cfg.target_link.uri).is_mavlink
+        self.team = TeamMember(cfg.team, cfg.path, cfg.controller.gamma_dot_d_m_s, team_key) if cfg.team.enabled else None
+        self.guidance.team = self.team
+        uri = parse_target_uri(cfg.target_link.uri)
+        # only our wire format numbers its samples: no losses are counted from other feeds' seq
+        self.guidance.intake.sequenced = uri.feed == "rmpf"
+        self.marine = MarineFeed.for_uri(uri) if uri.is_nmea else None  # AIS / NMEA sentences -> samples
+        self._feed_identity = self.target_feed()
         self._sender_clock = SenderClockAnchor()  # a MAVLink target's boot-time clock onto UNIX time
         self.client = AutopilotClient(cfg.autopilot_link, n=cfg.controller.n)
         self.auto_engage = cfg.daemon.auto_engage if auto_engage is None else auto_engage
@@ -160,6 +171,8 @@ class DaemonEngine:
         estimated heading when it reports none, and counts as authenticated when its signature
         was checked.
         """
+        if datum.nmea is not None:
+            return self.on_target_sentences(datum.nmea, now_s, wall_minus_mono_s)
         pos = datum.mavlink
         if pos is None:
             if datum.wire is None:
@@ -168,6 +181,40 @@ class DaemonEngine:
         t_unix_s = self._sender_clock.to_unix(pos.time_ms, now_s + wall_minus_mono_s)
         sample = sample_from_mavlink(pos, t_unix_s, self.guidance.last_target_heading_rad())
         return self.on_target_sample(sample, now_s, wall_minus_mono_s, authenticated=pos.signed)
+
+    def on_target_sentences(self, lines: bytes, now_s: float, wall_minus_mono_s: float) -> Verdict:
+        """NMEA 0183 lines (AIS or GPS) arrived at ``now_s``: decode them, then validate and fuse each sample.
+
+        Returns the last sample's verdict (``reason`` ``"no_sample"`` when the lines gave none;
+        the lines' own rejections are counted by the marine feed). The vessel's identity
+        (MMSI, name) goes to the flight log when it changes.
+        """
+        if self.marine is None:
+            raise ValueError(f"NMEA sentences on a {self.cfg.target_link.uri!r} target link")
+        heading = self.guidance.last_target_heading_rad() if self.guidance.intake.accepted else None
+        verdict = Verdict(None, "no_sample")
+        for item in self.marine.payload(lines, now_s + wall_minus_mono_s, heading):
+            if isinstance(item, OriginShift):  # the hull centre, from the antenna: move what holds the old point
+                psi = self.guidance.last_target_heading_rad()
+                d = np.array([item.forward_m * math.cos(psi) - item.starboard_m * math.sin(psi),
+                              item.forward_m * math.sin(psi) + item.starboard_m * math.cos(psi)])  # fmt: skip
+                self.guidance.estimator.translate(d)
+                self.guidance.intake.shift_reference(d)
+                self._pending_lines.append(f"target feed: reference moved to the hull centre ({item.forward_m:+.1f} m forward, "
+                                           f"{item.starboard_m:+.1f} m starboard of the antenna)")  # fmt: skip
+                continue
+            verdict = self.on_target_sample(item, now_s, wall_minus_mono_s)
+        identity = self.target_feed()
+        if identity != self._feed_identity:
+            self._feed_identity = identity
+            self._pending_lines.append(f"target feed: {identity['kind']}, MMSI {identity['mmsi']}, name {identity['name']!r}")
+        return verdict
+
+    def target_feed(self) -> dict[str, Any]:
+        """Which feed and which vessel the target is: ``{"kind", "mmsi", "name"}`` (docs/marine.md)."""
+        if self.marine is not None:
+            return self.marine.identity()
+        return {"kind": parse_target_uri(self.cfg.target_link.uri).feed, "mmsi": None, "name": None}
 
     def on_target_bytes(self, payload: bytes, now_s: float, wall_minus_mono_s: float) -> Verdict:
         return self._noted(self.guidance.on_target_bytes(payload, now_s, wall_minus_mono_s))
@@ -193,7 +240,14 @@ class DaemonEngine:
             pose = VehiclePose(pose.pos_ned_m, self._frame.rot())
         return VehicleStatus(c.heartbeat_age_s(now_s), c.view.armed, c.guided, pose, c.pose_age_s(now_s), heading)
 
-    def tick(self, now_s: float) -> TickOutput:
+    def on_team_bytes(self, payload: bytes, now_s: float, wall_minus_mono_s: float) -> str | None:
+        """A team message arrived at ``now_s``: held for the coordination (None) or rejected (the reason)."""
+        if self.team is None:
+            return "no_team"
+        return self.team.on_bytes(payload, now_s, wall_minus_mono_s)
+
+    def tick(self, now_s: float, wall_minus_mono_s: float = 0.0) -> TickOutput:
+        """One tick at ``now_s``; ``wall_minus_mono_s`` (UNIX minus monotonic time) stamps the team message."""
         c = self.client
         messages = c.poll(now_s)
         lines, self._pending_lines = self._pending_lines, []
@@ -248,8 +302,15 @@ class DaemonEngine:
             self._next_named_s = now_s + NAMED_VALUE_PERIOD_S
         link = {"accepted": self.guidance.intake.accepted, "rejected": self.guidance.intake.rejected_total,
                 "lost_seq": self.guidance.intake.lost_seq}  # fmt: skip
-        record = functools.partial(tick_record, now_s, vehicle, result, link, self.last_heading_command)
-        return TickOutput(messages, result, lines, record)
+        team_payload = team_part = None
+        if self.team is not None and result.step is not None and vehicle.pose is not None:
+            s = result.step
+            team_payload = self.team.outgoing(
+                now_s, wall_minus_mono_s, s.gamma, s.gamma_dot, tuple(vehicle.pose.pos_ned_m), s.e_norm_m, True
+            )
+            team_part = _team_record(self.team.last)
+        record = functools.partial(tick_record, now_s, vehicle, result, link, self.last_heading_command, team_part)
+        return TickOutput(messages, result, lines, record, team_payload)
 
     def _fresh(self, vehicle: VehicleStatus) -> bool:
         """The autopilot's HEARTBEAT is recent enough to act on (``autopilot_link.heartbeat_timeout_s``)."""
@@ -375,6 +436,13 @@ class DaemonEngine:
                 self._engage_allowed = False
                 lines.append("auto-engage off: the vehicle is armed in another mode (a pilot has it)")
 
+    def _sentence_counts(self) -> dict[str, Any]:
+        """Lines of a marine feed: how many, how many gave samples, the rejected ones by reason (non-zero)."""
+        m = self.marine
+        if m is None:
+            return {"lines": 0, "samples": 0, "rejected": {}}
+        return {"lines": m.lines, "samples": m.samples, "rejected": {r: n for r, n in m.rejected.items() if n}}
+
     def summary(self, duration_s: float) -> dict[str, Any]:
         """The ``summary.json`` of a run."""
         g = self.guidance
@@ -384,6 +452,8 @@ class DaemonEngine:
             "target_samples_accepted": g.intake.accepted,
             "target_samples_rejected": g.intake.rejected_total,
             "target_rejections": dict(g.intake.rejected),
+            "target_feed": self.target_feed(),
+            "target_sentences": self._sentence_counts(),
             "estimator_counters": dict(g.estimator.counters),
             "time_in_state_s": {k: round(v, 3) for k, v in g.time_in_state_s.items()},
             "final_state": g.state.value,
@@ -395,5 +465,19 @@ class DaemonEngine:
             "actuation_ticks": dict(g.actuation_ticks),
             "disarms_sent": self.disarms_sent,
             "pilot_input_failsafe": self.pilot_input_failsafe,
+            "team": self.team.summary() if self.team is not None else None,
             "autopilot": {"dialect": self.client.dialect, **self.client.counters},
         }
+
+
+def _team_record(c: Coordination | None) -> dict[str, Any]:
+    """The flight log's ``team`` part of a tick: the coordination used (nothing fresh: alone)."""
+    if c is None:
+        return {"alone": True}
+    return {
+        "alone": False,
+        "nominal_m_s": round(c.nominal_m_s, 6),
+        "correction_m_s": round(c.correction_m_s, 6),
+        "yield": round(c.yield_factor, 6),
+        "spacing_error_m": round(c.spacing_error_m, 6),
+    }

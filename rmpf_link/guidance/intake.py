@@ -12,8 +12,12 @@ lost (``lost_seq``) only for a feed that numbers its samples (:attr:`TargetIntak
 the wire format does; MAVLink FOLLOW_TARGET / GLOBAL_POSITION_INT do not (their ``seq`` is the
 sender's time in ms, 1000 apart at 1 Hz).
 
-What a target link delivers is a :class:`TargetDatum`: wire bytes, or the values of a MAVLink
-target message that the link has parsed (and, with a key, checked the signature of).
+What a target link delivers is a :class:`TargetDatum`: wire bytes, the values of a MAVLink
+target message that the link has parsed (and, with a key, checked the signature of), or NMEA
+0183 lines (AIS or GPS), which the engine's marine feed (:mod:`rmpf_link.codec.marine`) turns
+into samples. A sample's reported velocity (the wire format's, FOLLOW_TARGET's when flagged,
+AIS / NMEA SOG and COG), rate of turn and whether its heading was measured go on to the
+estimator, which fuses what is present (``estimator.fuse_reported_velocity``).
 
 Times: the sample carries its source time in UNIX seconds; the daemon runs on a monotonic
 clock. ``wall_minus_mono_s`` (the daemon's UNIX time minus its monotonic time, read once per
@@ -51,12 +55,13 @@ REJECT_REASONS = (
 
 @dataclass(frozen=True, slots=True)
 class TargetDatum:
-    """One received target datum: exactly one of ``wire`` (bytes) and ``mavlink`` is set."""
+    """One received target datum: exactly one of ``wire`` (bytes), ``mavlink`` and ``nmea`` is set."""
 
     arrival_s: float  # local arrival time on the subscriber's clock (time.monotonic by default)
     transport: str  # the URI kind it came over
     wire: bytes | None = None
     mavlink: MavlinkTargetPosition | None = None
+    nmea: bytes | None = None  # NMEA 0183 lines (AIS or GPS sentences), decoded by the engine's marine feed
     sender: str = ""  # "HOST:PORT" for UDP kinds, the Zenoh key expression for Zenoh
 
 
@@ -93,6 +98,11 @@ class TargetIntake:
     _last_t: float = -math.inf
     _last_seq: int | None = None
     _last_pos: np.ndarray | None = None
+
+    def shift_reference(self, d_ned_m: np.ndarray) -> None:
+        """The feed now measures a point ``d_ned_m`` from the old one (an AIS antenna -> hull centre): gate from there."""
+        if self._last_pos is not None:
+            self._last_pos = self._last_pos + np.resize(np.asarray(d_ned_m, dtype=float), self._last_pos.shape)
 
     @property
     def rejected_total(self) -> int:
@@ -148,4 +158,11 @@ class TargetIntake:
         self._source = sample.source_id
         self._last_t, self._last_seq, self._last_pos = t_mono, sample.seq, pos
         self.accepted += 1
-        return Verdict(TargetMeasurement(t_mono, pos, float(sample.heading_rad), sample.seq), "accepted", "", age)
+        vel = sample.vel_ned_m_s
+        meas = TargetMeasurement(
+            t_mono, pos, float(sample.heading_rad), sample.seq,
+            vel_ne_m_s=None if vel is None else np.array(vel[:2], dtype=float),
+            yaw_rate_rad_s=getattr(sample, "yaw_rate_rad_s", None),  # marine feeds (codec.marine.ReportedSample)
+            heading_measured=getattr(sample, "heading_measured", True),
+        )  # fmt: skip
+        return Verdict(meas, "accepted", "", age)

@@ -22,12 +22,14 @@ def tick_record(
     r: TickResult,
     link: dict[str, int],
     heading_cmd: HeadingCommand | None = None,
+    team: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The flight-log record of a tick at ``now_s``: ``link`` is the target intake's counters at that tick.
 
     ``vehicle.heading_rad`` is the vehicle's own heading (ATTITUDE); ``law_frame`` the roll, pitch
     and heading of the body frame the law used (in 3D the daemon's upright frame, docs/3d.md);
-    ``heading_cmd`` the 3D heading-rate command sent with the setpoint.
+    ``heading_cmd`` the 3D heading-rate command sent with the setpoint; ``team`` the team
+    coordination of the tick (docs/team.md).
     """
     est = r.estimate
     rec: dict[str, Any] = {
@@ -82,6 +84,8 @@ def tick_record(
             "rate_rad_s": _num(heading_cmd.rate_rad_s),
             "holding": heading_cmd.holding,
         }
+    if team is not None:
+        rec["team"] = team
     if r.override:
         rec["override"] = r.override
     if r.transition is not None:

@@ -27,6 +27,7 @@ from rmpf_link.control.step import StepOutput
 from rmpf_link.estimation import make_estimator
 from rmpf_link.estimation.types import TargetEstimate
 from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
+from rmpf_link.guidance.team import TeamMember
 from rmpf_link.model.geometry import Array
 from rmpf_link.model.paths import nearest_gamma
 from rmpf_link.model.poses import VehiclePose
@@ -77,6 +78,7 @@ class Guidance:
     """
 
     def __init__(self, cfg: Config, hmac_key: bytes | None = None) -> None:
+        cfg = cfg.with_feed_defaults()  # the target feed's timeouts where the config leaves them unset
         self.cfg = cfg
         self.n = cfg.controller.n
         self.params = LawParams.from_config(cfg.controller)
@@ -94,6 +96,7 @@ class Guidance:
         self.standoff_overrides = 0
         self.actuation_ticks = {actuation.MODE_SPEED_FLOOR: 0, actuation.MODE_TURN_BEHIND: 0}
         self.unsupported: str | None = None  # the vehicle cannot be flown by this law: never stream
+        self.team: TeamMember | None = None  # set by the engine when a team is configured
         self._turn_side = 0
         self.actuation_params = self._actuation_params("rudder" if cfg.vehicle.steering == "auto" else cfg.vehicle.steering)
         self._last_tick: float | None = None
@@ -182,7 +185,11 @@ class Guidance:
             return TickResult(self.state, transition, None, None, est, None)
 
         target = est.target_state(self.n)
-        step = self.controller.step(vehicle.pose, target, dt if self._engaged_at != now_s else 0.0)
+        nominal = None
+        if self.team is not None:  # the team's coordination of gamma_dot (docs/team.md); None: alone
+            coord = self.team.coordinate(now_s, self.controller.gamma, tuple(vehicle.pose.pos_ned_m))
+            nominal = coord.nominal_m_s if coord is not None else None
+        step = self.controller.step(vehicle.pose, target, dt if self._engaged_at != now_s else 0.0, nominal)
         command, override, mode = self._actuate(step, vehicle.pose, est)
         planar_rudder = self.n == 2 and self.actuation_params.needs_way_on
         assert self._engaged_at is not None  # set when the streaming state was entered

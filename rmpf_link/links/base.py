@@ -141,9 +141,11 @@ class Receiver:
     """
 
     def __init__(
-        self, transport: str, *, mavlink: bool = False, key: bytes | None = None, wall_clock: Clock = time.time
+        self, transport: str, *, mavlink: bool = False, key: bytes | None = None, wall_clock: Clock = time.time,
+        nmea: bool = False,
     ) -> None:
         self.transport = transport
+        self._nmea = nmea  # a payload is NMEA 0183 lines: one datum, decoded by the engine
         self.counters = LinkCounters()
         self._mavlink = MavlinkDatagramParser(key) if mavlink else None
         self._wall_clock = wall_clock
@@ -152,6 +154,8 @@ class Receiver:
         """The datums in ``payload``, which arrived at ``arrival_s`` from ``sender``."""
         c = self.counters
         c.received += 1
+        if self._nmea:
+            return [TargetDatum(arrival_s, self.transport, nmea=payload, sender=sender)]
         if self._mavlink is None:
             return [TargetDatum(arrival_s, self.transport, wire=payload, sender=sender)]
         parsed = self._mavlink.parse(payload, self._wall_clock())

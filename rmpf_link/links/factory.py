@@ -1,7 +1,8 @@
 """Opening target links by URI: the sending side (the target source's) and the receiving side (the daemon's).
 
 :func:`open_subscriber` / :func:`open_publisher` pick the transport from the URI kind (UDP,
-MAVLink over UDP, Zenoh peer or client, loopback). :func:`open_target_source` opens the
+MAVLink over UDP, Zenoh peer or client, loopback, NMEA 0183 over UDP, TCP or serial:
+:mod:`rmpf_link.links.nmea`). :func:`open_target_source` opens the
 daemon's side from its config: the subscriber delivers each datum from its own thread (UDP
 reader, Zenoh callback) straight to ``sink`` (the daemon loop's
 :meth:`~rmpf_link.daemon.loop.GuidanceLoop.on_target_datum`, which fuses it under the loop's
@@ -41,6 +42,10 @@ def open_subscriber(
     (default: the process-wide one).
     """
     u = parse_target_uri(uri) if isinstance(uri, str) else uri
+    if u.is_nmea:
+        from rmpf_link.links.nmea import open_nmea_subscriber
+
+        return open_nmea_subscriber(u.kind, u.host, u.port, u.name, u.baud, u.gpsd, sink, clock)
     if u.kind in ("udp", "mavlink+udp"):
         return UdpSubscriber(u.host, u.port, sink, mavlink=u.is_mavlink, key=key, clock=clock, wall_clock=wall_clock)
     if u.is_zenoh:
@@ -59,8 +64,14 @@ def open_publisher(
 ) -> TargetPublisher:
     """Open the sending side of ``uri`` (the target source's side). ``bus`` as in :func:`open_subscriber`."""
     u = parse_target_uri(uri) if isinstance(uri, str) else uri
-    if u.kind in ("udp", "mavlink+udp"):
+    if u.kind in ("udp", "mavlink+udp", "nmea+udp"):
         return UdpPublisher(u.host, u.port)
+    if u.kind == "nmea+tcp":
+        from rmpf_link.links.nmea import NmeaTcpServer
+
+        return NmeaTcpServer(u.host, u.port)  # the simulator is the NMEA server the daemon connects to
+    if u.kind == "nmea+serial":
+        raise ValueError("nmea+serial:// is a receiving link only (a serial GPS or AIS receiver)")
     if u.is_zenoh:
         from rmpf_link.links.zenoh import ZenohPublisher  # the Zenoh library only for Zenoh links
 

@@ -94,7 +94,11 @@ def position_from_message(msg: Any, signed: bool = False) -> MavlinkTargetPositi
         heading = None if msg.hdg == HDG_UNKNOWN else math.radians(msg.hdg / 100.0)
         if heading is not None and heading > math.pi:
             heading -= 2.0 * math.pi
-        caps = EST_POS | EST_VEL | (EST_ATT_RATES if heading is not None else 0)
+        # the message has no "velocity unknown" flag and senders that do not fill it send zeros:
+        # an all-zero velocity counts as not reported (a stationary target is found stationary
+        # from its positions anyway), so it cannot make a moving target look stationary
+        reported = (msg.vx, msg.vy, msg.vz) != (0, 0, 0)
+        caps = EST_POS | (EST_VEL if reported else 0) | (EST_ATT_RATES if heading is not None else 0)
         return MavlinkTargetPosition(
             "GLOBAL_POSITION_INT",
             msg.get_srcSystem(),
@@ -103,7 +107,7 @@ def position_from_message(msg: Any, signed: bool = False) -> MavlinkTargetPositi
             msg.lat * 1e-7,
             msg.lon * 1e-7,
             msg.alt * 1e-3,
-            (msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01),
+            (msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01) if reported else None,
             heading,
             caps,
             None,

@@ -224,8 +224,8 @@ def test_jitter_tail_beyond_max_age_is_rejected_as_stale_and_reported():
     rows = run_ticks(w, 100.0)
     g = w.engine.guidance
     stale = [v for _, v in w.engine.verdicts if v.reason == "stale"]
-    assert stale and all(v.age_s > w.cfg.target_link.max_age_s for v in stale)
-    assert all(v.age_s <= w.cfg.target_link.max_age_s for _, v in w.engine.verdicts if v.reason == "accepted")
+    assert stale and all(v.age_s > w.engine.guidance.cfg.target_link.max_age_s for v in stale)
+    assert all(v.age_s <= w.engine.guidance.cfg.target_link.max_age_s for _, v in w.engine.verdicts if v.reason == "accepted")
     assert g.intake.rejected["stale"] == len(stale) == g.intake.rejected_total
     reports = [(t, x) for t, _, x in sent_texts(w) if x.startswith("RMPF target rejected: stale ")]
     reported = sum(int(x.rsplit(" ", 1)[1]) for _, x in reports)

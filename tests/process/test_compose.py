@@ -34,7 +34,9 @@ from sim.vehicle_main import parse_uri as parse_vehicle_uri
 from tests.helpers.procs import ROOT, Proc, free_port, wait_for
 
 COMPOSE = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
-SERVICES: dict[str, dict[str, Any]] = COMPOSE["services"]
+ALL_SERVICES: dict[str, dict[str, Any]] = COMPOSE["services"]
+SERVICES = {n: s for n, s in ALL_SERVICES.items() if not s.get("profiles")}  # what `docker compose up` runs
+TEAM = {n: s for n, s in ALL_SERVICES.items() if "team" in s.get("profiles", [])}  # --profile team adds these
 PARSERS = {"rmpf-link": rmpf_link.cli.build_parser, "rmpf-sim": sim.cli.build_parser}
 MODULES = {"rmpf-link": "rmpf_link.cli", "rmpf-sim": "sim.cli"}
 SUBCOMMAND = {"router": "router", "target": "target", "vehicle": "vehicle", "daemon": "run"}
@@ -55,7 +57,7 @@ def parse(argv: list[str]) -> argparse.Namespace:
 
 
 def command(name: str) -> list[str]:
-    cmd = SERVICES[name]["command"]
+    cmd = ALL_SERVICES[name]["command"]
     assert isinstance(cmd, list) and all(isinstance(a, str) for a in cmd), f"{name}: command must be an exec-form list"
     return cmd
 
@@ -67,7 +69,7 @@ def args_of(name: str) -> argparse.Namespace:
 def mounts(name: str) -> list[tuple[str, str, str]]:
     """(source, container path, mode) of a service's volumes (short syntax)."""
     out = []
-    for spec in SERVICES[name].get("volumes", []):
+    for spec in ALL_SERVICES[name].get("volumes", []):
         source, target, *mode = spec.split(":")
         out.append((source, target, mode[0] if mode else "rw"))
     return out
@@ -110,9 +112,37 @@ def final_stage() -> list[tuple[str, str]]:
 
 def test_the_four_services_share_one_image():
     assert set(SERVICES) == set(SUBCOMMAND)
-    images = {s.get("image") for s in SERVICES.values()}
+    images = {s.get("image") for s in ALL_SERVICES.values()}
     assert len(images) == 1 and None not in images
-    assert all(s.get("build") == "." for s in SERVICES.values())
+    assert all(s.get("build") == "." for s in ALL_SERVICES.values())
+
+
+def test_the_team_profile_is_three_coordinated_boats_through_the_router():
+    """``--profile team``: a target of its own and three members, each its daemon and its vehicle (docs/team.md)."""
+    members = sorted(n for n in TEAM if n.startswith("team-daemon-"))
+    assert set(TEAM) == {"team-target", *members, *(m.replace("daemon", "vehicle") for m in members)}
+    assert len(members) == 3
+    port = check_locator(args_of("router").listen).rpartition(":")[2]
+    default_key = load_config(host_path("daemon", args_of("daemon").config)).target_link.key_expr
+    target = load_config(host_path("team-target", args_of("team-target").config))
+    assert parse(command("team-target")).command == "target" and target.target_link.key_expr != default_key
+    for i, name in enumerate(members):
+        args = args_of(name)
+        assert args.command == "run" and args.auto_engage and args.target is None
+        cfg = load_config(host_path(name, args.config))
+        assert (cfg.team.name, cfg.team.index, cfg.team.members) == (target.team.name, i, 3)
+        for uri in (cfg.team.uri, cfg.target_link.uri):
+            u = parse_target_uri(uri)
+            assert u.kind == "zenoh+client" and u.locator == f"tcp/router:{port}", (name, uri)
+        assert cfg.target_link.key_expr == target.target_link.key_expr and cfg.path == target.path
+        scheme, host, mav_port = parse_vehicle_uri(args.mavlink)
+        vehicle = name.replace("daemon", "vehicle")
+        assert (scheme, host) == ("udpin", "0.0.0.0")
+        assert parse_vehicle_uri(args_of(vehicle).mavlink) == ("udpout", name, mav_port)
+        assert args_of(vehicle).config == args.config and TEAM[vehicle]["depends_on"] == [name]
+        health = parse(TEAM[name]["healthcheck"]["test"][1:])
+        assert health.command == "health" and health.log == args.log
+    assert len({args_of(m).log for m in members}) == 3
 
 
 @pytest.mark.parametrize("name", sorted(SUBCOMMAND))

@@ -34,7 +34,7 @@ def test_defaults_are_the_papers():
     assert c.epsilon_m == (1.0, 0.0)
     assert Config().path.radius_m == 20.0 and Config().path.type == "circle"
     e = Config().estimator
-    assert (e.meas_var_pos_m2, e.meas_var_heading_rad2, e.timeout_s) == (0.1, 1e-4, 10.0)
+    assert (e.meas_var_pos_m2, e.meas_var_heading_rad2, e.timeout_for("rmpf")) == (0.1, 1e-4, 10.0)  # unset: per feed
     assert (c.limits.speed_min_m_s, c.limits.speed_max_m_s, c.limits.yaw_rate_max_rad_s) == (0.0, 2.5, 0.6)
     k1, k2 = c.observer.translational()
     w_n = 3.36 / 20.0

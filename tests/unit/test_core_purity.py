@@ -32,7 +32,11 @@ ROOT = Path(__file__).resolve().parents[2]
 PKG = ROOT / "rmpf_link"
 
 CORE_PACKAGES = ("model", "control", "estimation", "safety", "codec", "config")
-SHELL_PACKAGES = ("links", "daemon", "cli", "mavlink", "guidance", "analysis")
+SHELL_PACKAGES = ("links", "daemon", "cli", "mavlink", "guidance", "analysis", "viewing")
+# The viewer's pure tier (issue 15): modules of a shell package held to the core's rules (checked
+# with the core files); they may import each other. The rest of rmpf_link/viewing is shell.
+PURE_SHELL_MODULES = ("viewing/__init__.py", "viewing/frames.py", "viewing/messages.py")
+PURE_SHELL_NAMES = frozenset("rmpf_link." + m.removesuffix(".py").removesuffix("/__init__").replace("/", ".") for m in PURE_SHELL_MODULES)
 # never imported by core source, directly or lazily (I/O, threads, processes, the clock, the network)
 IO_MODULES = frozenset(
     {"socket", "threading", "_thread", "time", "asyncio", "selectors", "select", "subprocess",
@@ -65,7 +69,12 @@ def _files(packages: tuple[str, ...]) -> list[Path]:
 
 
 def core_files() -> list[Path]:
-    return _files(CORE_PACKAGES)
+    return _files(CORE_PACKAGES) + [PKG / m for m in PURE_SHELL_MODULES]
+
+
+def _pure(module: str) -> bool:
+    """A module of the pure tier (or a name imported from one)."""
+    return module in PURE_SHELL_NAMES or any(module.startswith(n + ".") for n in PURE_SHELL_NAMES if n != "rmpf_link.viewing")
 
 
 def all_files() -> list[Path]:
@@ -151,7 +160,7 @@ def test_core_never_imports_the_shell():
         (f, line, mod)
         for f in core_files()
         for line, mod in imports(f)
-        if mod in shell or mod.startswith(tuple(s + "." for s in shell))
+        if (mod in shell or mod.startswith(tuple(s + "." for s in shell))) and not _pure(mod)
     ]
     assert not bad, "the core imports the shell (arrows must point down):\n" + _report(bad)
 
@@ -221,7 +230,7 @@ def test_importing_the_core_loads_no_network_library_nor_the_shell():
         f"for m in {mods!r}:\n"
         "    importlib.import_module(m)\n"
         f"bad = sorted(m for m in sys.modules if m.split('.')[0] in {NETWORK_LIBRARIES!r}\n"
-        f"             or m.split('.')[:2] in [['rmpf_link', p] for p in {SHELL_PACKAGES!r}])\n"
+        f"             or (m.split('.')[:2] in [['rmpf_link', p] for p in {SHELL_PACKAGES!r}] and m not in {sorted(PURE_SHELL_NAMES)!r}))\n"
         "print(','.join(bad))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)

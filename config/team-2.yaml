@@ -1,0 +1,21 @@
+# Team member 2 of the compose file's `team` profile (docs/team.md): config/boat.yaml's boat
+# profile, member 2 of 3 of the team `compose` through the router, the team's target (the
+# paper's loiter at 0.4 m/s) on its own key, this boat's start and current.
+controller:
+  limits:
+    speed_min_m_s: 0.6
+team:
+  name: compose
+  index: 2
+  members: 3
+  uri: zenoh+client://tcp/router:7447
+target_link:
+  uri: zenoh+client://tcp/router:7447
+  key_expr: rmpf/team-target/pose
+target_sim:
+  speed_m_s: 0.4
+vehicle_sim:
+  initial_pos_ned_m: [40.25, -21.83]
+  initial_heading_rad: 7.118
+  current_ned_m_s: [-0.095, 0.130]
+  seed: 2

@@ -1,0 +1,110 @@
+"""Coordinating several vehicles on one moving path through their path parameters (docs/team.md).
+
+Member i follows the law (8) with its own gamma_i; the team agrees on gamma through a
+consensus term c_i in the path dynamics (5) (Ghabcheloo, Aguiar, Pascoal et al.), bounded so
+that the nominal rate stays in [gamma_dot_d - c_max, gamma_dot_d + c_max], never negative
+(0 <= c_max < gamma_dot_d): coordination never runs a member backwards.
+
+Even spacing on a closed path of length L (the default) keeps the members in the order they
+are in and equalises the gaps: with a_i (b_i) the arc from gamma_i to the nearest heard
+neighbour ahead (behind), each advanced to now with its own gamma_dot,
+
+    e_i = (b_i - a_i) / 2                                   (T-1)  too far forward: e_i > 0
+    c_i = -sat_cmax(k_c e_i)                                (T-2)
+
+which is consensus on the gaps over the ring of the path order: it needs no member to pass
+another. With explicit offsets s_i (an open path, or a formation of its own) each member keeps
+its slot:
+
+    e_ij = wrap_L((gamma_i - s_i) - (gamma_j - s_j)),   e_i = mean_{j in N_i} e_ij   (T-1')
+
+and (T-2) with that e_i; members must then start in the order of their offsets along the path.
+In both cases
+
+    gamma_dot_i = y_i (gamma_dot_d + c_i) + g_err(eta_i)    (T-3)
+
+where y_i in [0, 1] is the separation yield (T-4): a member closer than 2 d_min to one *ahead*
+of it along the path (wrap_L(gamma_j - gamma_i) > 0) slows its path point,
+y = clip((d - d_min) / d_min, 0, 1), stopping it at the minimum separation d_min.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+def neighbours_of(index: int, members: int, topology: str, explicit: tuple[int, ...] = ()) -> tuple[int, ...]:
+    """N_i for ``topology`` all (every other member), ring (i - 1 and i + 1, wrapping) or explicit."""
+    if topology == "explicit":
+        return tuple(sorted(set(explicit)))
+    if topology == "ring":
+        return tuple(sorted({(index - 1) % members, (index + 1) % members} - {index}))
+    return tuple(j for j in range(members) if j != index)
+
+
+def wrap(x: float, period: float | None) -> float:
+    """x in [-L/2, L/2) for a closed path of length ``period``; unchanged on an open one (None)."""
+    if period is None:
+        return x
+    return (x + 0.5 * period) % period - 0.5 * period
+
+
+@dataclass(frozen=True, slots=True)
+class Neighbour:
+    """A neighbour's report as the law uses it: advanced to now with its own gamma_dot."""
+
+    index: int
+    gamma: float  # gamma_j + gamma_dot_j tau_j
+    distance_m: float  # horizontal distance between the vehicles (reported position)
+
+
+@dataclass(frozen=True, slots=True)
+class Coordination:
+    """What (T-1)-(T-4) give for one tick."""
+
+    nominal_m_s: float  # y_i (gamma_dot_d + c_i): replaces gamma_dot_d in (5)
+    correction_m_s: float  # c_i
+    yield_factor: float  # y_i
+    spacing_error_m: float  # e_i of (T-1) / (T-1') (gamma units)
+
+
+def spacing_error(
+    gamma: float, offsets: tuple[float, ...] | None, index: int, neighbours: list[Neighbour], period: float | None
+) -> float:
+    """e_i of (T-1) (``offsets`` None: even spacing on a closed path) or (T-1') (explicit offsets)."""
+    if offsets is None:
+        assert period is not None, "even spacing needs a closed path"
+        ahead = [(n.gamma - gamma) % period for n in neighbours]
+        a = min(ahead)
+        b = min(period - x if x > 0.0 else period for x in ahead)
+        return 0.5 * (b - a)
+    xi = gamma - offsets[index]
+    return sum(wrap(xi - (n.gamma - offsets[n.index]), period) for n in neighbours) / len(neighbours)
+
+
+def coordinate(
+    gamma: float,
+    offsets: tuple[float, ...] | None,
+    index: int,
+    neighbours: list[Neighbour],
+    period: float | None,
+    gamma_dot_d: float,
+    gain_1_s: float,
+    max_rate_m_s: float,
+    min_separation_m: float,
+) -> Coordination:
+    """(T-1)-(T-4) for member ``index`` at path parameter ``gamma`` with its fresh ``neighbours`` (at least one)."""
+    e = spacing_error(gamma, offsets, index, neighbours, period)
+    c = -max(-max_rate_m_s, min(max_rate_m_s, gain_1_s * e)) if gain_1_s > 0.0 else 0.0
+    y = 1.0
+    d_min = min_separation_m
+    for n in neighbours:
+        if d_min > 0.0 and n.distance_m < 2.0 * d_min and wrap(n.gamma - gamma, period) > 0.0:
+            y = min(y, max(0.0, min(1.0, (n.distance_m - d_min) / d_min)))
+    return Coordination(y * (gamma_dot_d + c), c, y, e)
+
+
+def horizontal_distance_m(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    """||a - b|| over north and east."""
+    return math.hypot(a[0] - b[0], a[1] - b[1])

@@ -1,0 +1,142 @@
+"""The team link: each member publishes its state on KEY/NAME/INDEX and hears KEY/NAME/* (docs/team.md).
+
+By ``team.uri``:
+
+- ``zenoh://LOCATOR`` (peers, one host): member 0 listens on the locator, the others listen on an
+  ephemeral port of the locator's host and connect to it; gossip scouting (multicast off) then
+  tells every peer of the others, so the members end up meshed and a message goes straight from
+  its sender to each receiver, also after member 0 has gone.
+- ``zenoh+client://LOCATOR`` (any hosts): every member is a client of the router there
+  (``rmpf-link router``, or any Zenoh router); opening is retried in the background while the
+  router is away.
+
+In-process runs (tests, experiments) carry team messages without a link: the lockstep team
+world (``sim/team_world.py``) hands them to each engine through a simulated lossy channel.
+
+Messages are published with congestion control DROP and ``express`` (a team report is
+perishable: the next one replaces it). The sink gets ``(payload, arrival_monotonic_s)`` on
+Zenoh's receiving thread and must not block; the member's own messages are not delivered to it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import defaultdict
+from typing import Any, Callable
+
+from rmpf_link.codec.target_uri import parse_target_uri
+from rmpf_link.config.team import TeamConfig
+from rmpf_link.links.base import Clock, LinkOpenError
+
+TeamSink = Callable[[bytes, float], None]
+
+
+def team_peer_config(locator: str, rendezvous: bool) -> dict[str, Any]:
+    """A team member's peer session: the rendezvous listens on ``locator``, the others connect to it; gossip on."""
+    from rmpf_link.links import zenoh_config
+
+    host = locator.rsplit(":", 1)[0]  # e.g. tcp/127.0.0.1
+    listen = [locator] if rendezvous else [f"{host}:0"]
+    cfg = zenoh_config.peer_listen(listen[0]) if rendezvous else zenoh_config.peer_connect(locator)
+    cfg["listen"] = {"endpoints": listen}
+    cfg["scouting"] = {**cfg["scouting"], "gossip": {"enabled": True}}
+    return cfg
+
+
+class ZenohTeamLink:
+    """One member's Zenoh session on the team's key expressions (module docstring)."""
+
+    def __init__(self, cfg: TeamConfig, sink: TeamSink, clock: Clock = time.monotonic, retry_s: float = 0.5) -> None:
+        from rmpf_link.links import zenoh_config
+
+        self._zc = zenoh_config
+        self._cfg = cfg
+        self._sink = sink
+        self._clock = clock
+        self._retry_s = retry_s
+        self._own_key = cfg.member_key(cfg.index)
+        uri = parse_target_uri(cfg.uri)
+        if uri.kind == "zenoh":
+            self._config = team_peer_config(uri.locator, rendezvous=cfg.index == 0)
+        elif uri.kind == "zenoh+client":
+            self._config = zenoh_config.client_connect(uri.locator)
+        else:
+            raise ValueError(f"team.uri {cfg.uri}: expected zenoh:// or zenoh+client://")
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._session: Any = None
+        self._pub: Any = None
+        self.counters: dict[str, Any] = defaultdict(int)
+        self.counters["last_error"] = ""
+        self._retry_thread: threading.Thread | None = None
+        if not self._try_open(raise_errors=uri.kind == "zenoh"):
+            self._retry_thread = threading.Thread(target=self._retry, name="rmpf-team-zenoh-open", daemon=True)
+            self._retry_thread.start()
+
+    def _try_open(self, raise_errors: bool = False) -> bool:
+        import zenoh
+
+        try:
+            session = self._zc.open_session(self._config)
+        except LinkOpenError as exc:
+            if raise_errors:
+                raise
+            self.counters["open_failures"] += 1
+            self.counters["last_error"] = str(exc)
+            return False
+        pub = session.declare_publisher(self._own_key, congestion_control=zenoh.CongestionControl.DROP, express=True)
+        session.declare_subscriber(self._cfg.subscription_key, self._zc.direct_callback(self._on_sample))
+        with self._lock:
+            if self._stop.is_set():
+                session.close()
+                return True
+            self._session, self._pub = session, pub
+        return True
+
+    def _retry(self) -> None:
+        while not self._stop.wait(self._retry_s):
+            if self._try_open():
+                return
+
+    def _on_sample(self, sample: Any) -> None:
+        if str(sample.key_expr) == self._own_key:
+            return
+        self.counters["received"] += 1
+        try:
+            self._sink(sample.payload.to_bytes(), self._clock())
+        except Exception as exc:  # a sink must never stop the link
+            self.counters["sink_errors"] += 1
+            self.counters["last_error"] = repr(exc)
+
+    def publish(self, payload: bytes) -> None:
+        with self._lock:
+            pub = self._pub
+            if pub is None:
+                self.counters["dropped_not_open"] += 1
+                return
+            try:
+                pub.put(payload)
+            except Exception as exc:  # zenoh.ZError (closing): lost, counted
+                self.counters["send_errors"] += 1
+                self.counters["last_error"] = str(exc)
+            else:
+                self.counters["published"] += 1
+                self.counters["bytes_published"] += len(payload)
+
+    def stats(self) -> dict[str, Any]:
+        return {**self.counters, "connected": self._pub is not None, "uri": self._cfg.uri}
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._retry_thread is not None:
+            self._retry_thread.join(timeout=2.0)
+        with self._lock:
+            session, self._session, self._pub = self._session, None, None
+        if session is not None:
+            session.close()
+
+
+def open_team_link(cfg: TeamConfig, sink: TeamSink, clock: Clock = time.monotonic) -> ZenohTeamLink:
+    """The team link ``cfg.uri`` names (Zenoh peer or client)."""
+    return ZenohTeamLink(cfg, sink, clock)

@@ -1,0 +1,111 @@
+"""A team in lockstep (sim/team_world.py): coordination, a dead link, a silent member, hostile messages (docs/team.md)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import random
+
+import pytest
+
+from rmpf_link.cli import main as cli_main
+from rmpf_link.codec import team_wire
+from rmpf_link.config.sim import ChannelConfig
+from sim import experiment_team as E
+from sim.lockstep import World
+from sim.team_world import TeamWorld
+
+
+@pytest.mark.parametrize("members", [3, 5])
+def test_coordinated_team_at_30_percent_bursty_loss(members):
+    """The experiment's goal rows: spacing <= 1 m, every member's MPF error <= 1 m, never closer than the separation."""
+    r = E.run_case(members, 0.3, True)
+    assert all(r["engaged"])
+    assert r["spacing_error_rms_m"] <= 1.0
+    assert max(r["mpf_error_rms_m"]) <= 1.0
+    assert r["min_distance_m"] >= 5.0
+    assert r["team_messages_lost"] > 0  # the channel did lose messages
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_consensus_converges_from_random_phases_with_every_link_up(seed):
+    on = E.run_case(3, 0.0, True, seed=seed, duration_s=450.0)
+    assert on["spacing_error_rms_m"] <= 1.0 and all(on["engaged"])
+
+
+def members(n: int = 3, seed: int = 0) -> list:
+    return [E.member_config(i, n, True, p, h, c, seed) for i, (p, h, c) in enumerate(E.starts(n, seed, 10.0))]
+
+
+def test_with_the_team_link_dead_each_member_is_exactly_a_lone_daemon():
+    cfgs = members()
+    tw = TeamWorld(cfgs, ChannelConfig(), link_up=False)
+    tw.run_until(120.0)
+    lone = World(dataclasses.replace(cfgs[1], team=dataclasses.replace(cfgs[1].team, name=None)))
+    sent_lone = []
+    for k in range(1, 1201):
+        lone.run_until(k * 0.1)
+        out = lone.last_output
+        sent_lone.append(None if out is None or out.result.command is None else out.result.command.tolist())
+    # the same run again, as a member that hears nobody: every command bit-identical
+    tw2 = TeamWorld(cfgs, ChannelConfig(), link_up=False)
+    sent_member = []
+    for _ in range(1200):
+        tw2.step()
+        out = tw2.members[1].last_output
+        sent_member.append(None if out is None or out.result.command is None else out.result.command.tolist())
+    assert sent_member == sent_lone and any(s is not None for s in sent_lone)
+    assert tw.members[1].engine.team.stats.received == 0
+
+
+def test_a_member_that_stops_publishing_times_out_and_the_others_spread_over_the_path():
+    tw = TeamWorld(members(), ChannelConfig())
+    tw.run_until(200.0)
+    tw.muted.add(2)
+    tw.run_until(480.0)
+    for w in tw.members[:2]:
+        assert w.state == "ENGAGED" and w.engine.guidance.mpf_error_summary()["rms_last_60s"] < 1.0
+        assert set(w.engine.team.fresh(tw.t_s)) == {1 - tw.members.index(w)}  # member 2 dropped out
+    g0, g1 = (w.engine.guidance.controller.gamma for w in tw.members[:2])
+    period = 2 * math.pi * 20.0
+    assert abs(((g1 - g0) % period) - period / 2) < 2.0  # the two left spread half a lap apart
+
+
+def test_garbage_forged_and_replayed_team_messages_are_rejected_and_counted(tmp_path):
+    key = bytes(range(32))
+    cfgs = members()
+    w = World(cfgs[0])
+    w.engine = type(w.engine)(cfgs[0], auto_engage=True, team_key=key)
+    w.run_until(30.0)
+    rng = random.Random(0)
+    for _ in range(500):
+        w.engine.on_team_bytes(bytes(rng.randrange(256) for _ in range(rng.randrange(120))), w.t_s, w.clock.wall() - w.t_s)
+    real = team_wire.TeamMessage(1, 3, 5, w.clock.wall(), 3.0, 1.0, (60.0, 20.0, 0.0), 0.2, 0.0, True)
+    assert w.engine.on_team_bytes(team_wire.encode(real), w.t_s, w.clock.wall() - w.t_s) == "bad_tag"  # untagged
+    assert w.engine.on_team_bytes(team_wire.encode(real, bytes(32)), w.t_s, w.clock.wall() - w.t_s) == "bad_tag"
+    good = team_wire.encode(real, key)
+    assert w.engine.on_team_bytes(good, w.t_s, w.clock.wall() - w.t_s) is None
+    w.run_until(40.0)
+    assert w.engine.on_team_bytes(good, w.t_s, w.clock.wall() - w.t_s) in ("duplicate", "stale")  # replayed 10 s later
+    s = w.engine.summary(40.0)["team"]["messages"]
+    assert s["accepted"] == 1 and s["rejected"] == {"malformed": 500, "bad_tag": 2, "stale": 1}
+    assert w.state == "ENGAGED"
+
+
+@pytest.mark.parametrize(
+    "team, key",
+    [
+        ({"name": "t", "members": 3, "index": 3}, "team.index"),
+        ({"name": "t", "members": 3, "spacing_m": [0, 10]}, "team.spacing_m"),
+        ({"name": "t", "members": 3, "max_rate_m_s": 1.5}, "team.max_rate_m_s"),
+        ({"name": "t", "members": 3, "gain_1_s": -1}, "team.gain_1_s"),
+        ({"name": "bad name!"}, "team.name"),
+    ],
+)
+def test_team_config_errors_exit_2_naming_the_key(tmp_path, capsys, team, key):
+    import yaml
+
+    p = tmp_path / "team.yaml"
+    p.write_text(yaml.safe_dump({"team": team}))
+    assert cli_main(["check-config", str(p)]) == 2
+    assert key in capsys.readouterr().err

@@ -1,0 +1,42 @@
+"""``rmpf-link demo --team N`` end to end (a short run): router, target, N boats, N coordinating daemons."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rmpf_link.cli.demo import DEMO_OVERRIDES
+from tests.helpers.procs import Proc
+
+
+@pytest.mark.slow
+def test_team_demo_engages_every_member_keeps_them_apart_and_leaves_nothing_running(tmp_path):
+    out = tmp_path / "demo"
+    cfg = tmp_path / "cfg.yaml"
+    cfg.write_text(yaml.safe_dump({**DEMO_OVERRIDES, "demo": {"settle_s": 15.0}}))  # the demo's boats, scored sooner
+    p = Proc(["-m", "rmpf_link.cli", "demo", "--team", "3", "--duration", "45", "--no-plots", "--config", str(cfg), "--out", str(out)])
+    rc = p.p.wait(timeout=240)
+    assert rc == 0, (p.lines[-20:], p.err)
+    team = json.loads((out / "demo.json").read_text())["team"]
+    assert team["members"] == 3 and team["engaged"] == [True, True, True]
+    assert team["spacing_error_m"]["rms_after_settle"] is not None
+    assert team["min_distance_m"] >= team["min_separation_m"] == 5.0
+    for i in range(3):
+        summary = json.loads((out / f"member-{i}" / "daemon" / "summary.json").read_text())
+        t = summary["team"]
+        assert t["index"] == i and sorted(t["neighbours_seen"]) == sorted(set(range(3)) - {i})  # heard over the router
+        assert t["messages"]["accepted"] > 50 and summary["team_link"]["published"] > 50
+    assert sum(line.startswith("t=") and "member 2" in line for line in p.lines) >= 3  # a progress line per member
+    left = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                cmd = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            except OSError:
+                continue
+            if str(out) in cmd:
+                left.append(cmd)
+    assert left == []

@@ -1,0 +1,149 @@
+"""Team messages: the wire format (docs/team.md, "Wire format") and what a member accepts, rejects and counts."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rmpf_link.codec import team_wire
+from rmpf_link.codec.team_wire import TeamMessage
+from rmpf_link.codec.wire import BadFlags, BadMagic, BadTag, BadVersion, DecodeError, NonFinite, OutOfRange, TrailingBytes, Truncated
+from rmpf_link.config import config_from_dict
+from rmpf_link.guidance.team import TeamMember
+
+KEY = bytes(range(32))
+WALL = 1.8e9  # wall minus monotonic
+
+
+def msg(index: int = 1, seq: int = 0, t_mono: float = 100.0, gamma: float = 10.0, members: int = 3, **kw) -> TeamMessage:
+    base = dict(gamma_dot=1.0, pos_ned_m=(1.0, 2.0, 0.0), e_norm_m=0.3, spacing_error_m=0.5, engaged=True)
+    base.update(kw)
+    return TeamMessage(index, members, seq, WALL + t_mono, gamma, **base)
+
+
+def test_layout_is_the_documented_one():
+    b = team_wire.encode(msg())
+    assert len(b) == 80 and b[:4] == b"RMPT" and b[4] == 1 and (b[5], b[6], b[7]) == (1, 3, 1)
+    assert struct.unpack_from("<I", b, 8)[0] == 0 and struct.unpack_from("<d", b, 20)[0] == 10.0
+    tagged = team_wire.encode(msg(), KEY)
+    assert len(tagged) == 112 and tagged[7] == 3 and tagged[:80] != b  # the flag differs, so the body does
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(0, 63), st.integers(0, 0xFFFFFFFF), st.floats(1.0, 4e9), st.floats(-1e6, 1e6), st.floats(-100, 100),
+    st.tuples(*[st.floats(-1e6, 1e6)] * 3), st.floats(0, 1e3), st.booleans(), st.booleans(),
+)  # fmt: skip
+def test_round_trip(index, seq, t, gamma, rate, pos, e, engaged, tagged):
+    m = TeamMessage(index, 64, seq, t, gamma, rate, pos, e, e / 2, engaged)
+    key = KEY if tagged else None
+    assert team_wire.decode(team_wire.encode(m, key), key) == m
+
+
+@pytest.mark.parametrize(
+    "mutate, error",
+    [
+        (lambda b: b[:40], Truncated),
+        (lambda b: b + b"x", TrailingBytes),
+        (lambda b: b"XXXX" + b[4:], BadMagic),
+        (lambda b: b[:4] + b"\x02" + b[5:], BadVersion),
+        (lambda b: b[:7] + b"\x81" + b[8:], BadFlags),
+        (lambda b: b[:20] + struct.pack("<d", math.nan) + b[28:], NonFinite),
+        (lambda b: b[:5] + b"\x07" + b[6:], OutOfRange),  # member 7 of 3
+        (lambda b: b[:12] + struct.pack("<d", -5.0) + b[20:], OutOfRange),
+        (lambda b: b[:7] + b"\x03" + b[8:], Truncated),  # says tagged, carries no tag
+    ],
+)
+def test_bad_bytes_raise_a_decode_error(mutate, error):
+    with pytest.raises(error):
+        team_wire.decode(mutate(team_wire.encode(msg())))
+
+
+def test_tags():
+    tagged = team_wire.encode(msg(), KEY)
+    with pytest.raises(BadTag):
+        team_wire.decode(team_wire.encode(msg()), KEY)  # no tag
+    with pytest.raises(BadTag):
+        team_wire.decode(team_wire.encode(msg(), bytes(32)), KEY)  # another key: forged
+    forged = bytearray(tagged)
+    forged[25] ^= 1  # gamma changed after signing
+    with pytest.raises(BadTag):
+        team_wire.decode(bytes(forged), KEY)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.binary(max_size=140))
+def test_random_bytes_only_ever_raise_decode_errors(data):
+    for key in (None, KEY):
+        try:
+            team_wire.decode(data, key)
+        except DecodeError:
+            pass
+
+
+def member(hmac: bool = False, **team: object) -> TeamMember:
+    cfg = config_from_dict({"team": {"name": "t", "index": 0, "members": 3, **team}})
+    return TeamMember(cfg.team, cfg.path, cfg.controller.gamma_dot_d_m_s, KEY if hmac else None)
+
+
+def test_a_member_holds_fresh_reports_and_advances_them():
+    m = member()
+    assert m.on_bytes(team_wire.encode(msg(1, 0, 100.0, gamma=10.0)), 100.1, WALL) is None
+    assert m.on_bytes(team_wire.encode(msg(2, 0, 100.0, gamma=10.0 + 2 * 41.9)), 100.1, WALL) is None
+    fresh = m.fresh(101.0)
+    assert set(fresh) == {1, 2} and fresh[1][1] == pytest.approx(1.0)
+    c = m.coordinate(101.0, -30.0, (50.0, 0.0))
+    assert c is not None and math.isfinite(c.nominal_m_s)
+    assert m.fresh(103.5) == {} and m.coordinate(103.5, 0.0, (0.0, 0.0)) is None  # timed out: alone
+
+
+def test_rejections_are_counted_by_reason_and_losses_from_seq_gaps():
+    m = member()
+    cases = [
+        (b"garbage", "malformed"),
+        (team_wire.encode(msg(1, members=4)), "other_team_size"),
+        (team_wire.encode(msg(0)), "self"),
+        (team_wire.encode(msg(1, 0, 100.0 + 5.0)), "future"),
+        (team_wire.encode(msg(1, 0, 100.0 - 5.0)), "stale"),
+    ]
+    for payload, reason in cases:
+        assert m.on_bytes(payload, 100.0, WALL) == reason
+    assert m.on_bytes(team_wire.encode(msg(1, 10, 100.0)), 100.0, WALL) is None
+    assert m.on_bytes(team_wire.encode(msg(1, 10, 100.0)), 100.0, WALL) == "duplicate"
+    assert m.on_bytes(team_wire.encode(msg(1, 9, 99.9)), 100.0, WALL) == "out_of_order"
+    assert m.on_bytes(team_wire.encode(msg(1, 14, 100.4)), 100.4, WALL) is None  # 11, 12, 13 lost
+    assert m.stats.lost == 3
+    assert m.on_bytes(team_wire.encode(msg(1, 0, 100.5)), 100.5, WALL) is None  # restarted sender: no loss counted
+    assert m.stats.lost == 3
+    s = m.summary()
+    assert s["messages"]["rejected"] == {
+        "malformed": 1, "other_team_size": 1, "self": 1, "duplicate": 1, "out_of_order": 1, "stale": 1, "future": 1,
+    }  # fmt: skip
+    assert s["messages"]["accepted"] == 3 and s["neighbours_seen"] == [1]
+
+
+def test_ring_members_ignore_others_and_hmac_rejects_forged_and_untagged():
+    m = member(topology="ring", members=5)
+    assert m.on_bytes(team_wire.encode(msg(2, members=5)), 100.0, WALL) == "not_a_neighbour"
+    assert m.on_bytes(team_wire.encode(msg(4, members=5)), 100.0, WALL) is None
+    m = member(hmac=True)
+    assert m.on_bytes(team_wire.encode(msg(1)), 100.0, WALL) == "bad_tag"
+    assert m.on_bytes(team_wire.encode(msg(1), bytes(32)), 100.0, WALL) == "bad_tag"
+    good = team_wire.encode(msg(1, 3, 100.0), KEY)
+    assert m.on_bytes(good, 100.0, WALL) is None
+    assert m.on_bytes(good, 100.5, WALL) == "duplicate"  # a replay of a held message
+    assert m.on_bytes(good, 103.0, WALL) == "stale"  # and later
+
+
+def test_outgoing_messages_at_the_publish_rate_carry_the_members_state():
+    m = member(publish_rate_hz=2.0)
+    sent = [m.outgoing(t / 10, WALL, 5.0, 1.0, (1.0, 2.0), 0.2, True) for t in range(0, 21)]
+    payloads = [p for p in sent if p is not None]
+    assert len(payloads) == 5  # t = 0, 0.5, 1.0, 1.5, 2.0
+    d = team_wire.decode(payloads[-1])
+    assert (d.index, d.members, d.seq, d.gamma, d.pos_ned_m) == (0, 3, 4, 5.0, (1.0, 2.0, 0.0))
+    assert d.t_unix_s == pytest.approx(WALL + 2.0)
