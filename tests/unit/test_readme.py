@@ -42,7 +42,7 @@ def test_readme_opens_with_the_two_setup_commands():
     assert len(first_block) == 2
     install_run, install_test = first_block
     assert install_run.startswith("python3 -m venv .venv && . .venv/bin/activate && pip install -e . && rmpf-")
-    assert install_test == "python3 -m venv .venv && . .venv/bin/activate && pip install -e '.[test]' && pytest"
+    assert install_test == "python3 -m venv .venv && . .venv/bin/activate && pip install -e '.[test]' && pytest -n 3"
 
 
 def test_readme_is_at_most_12_kb():
