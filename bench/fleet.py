@@ -53,6 +53,7 @@ PATH_RADIUS_M = 20.0
 
 
 TEAM_SETTLE_S = 60.0  # the team's window starts this long after every member engaged (the spacing converges)
+TEAM_TOPOLOGY = "all"  # the default; ring costs less CPU but spaces 20 boats far worse (docs/team.md, "Cost")
 TEAM_MIN_SEPARATION_M = 2.0  # 20 boats on a 20 m circle are 6.3 m apart: the default 5 m would make them all yield
 
 
@@ -82,7 +83,10 @@ def follower_config(i: int, n: int, mav_port: int, team_uri: str | None = None) 
     if team_uri is None:
         cfg["path"] = {"phase_rad": round(phase, 6)}
     else:
-        cfg["team"] = {"name": "bench", "index": i, "members": n, "uri": team_uri, "min_separation_m": TEAM_MIN_SEPARATION_M}
+        cfg["team"] = {
+            "name": "bench", "index": i, "members": n, "uri": team_uri, "min_separation_m": TEAM_MIN_SEPARATION_M,
+            "topology": TEAM_TOPOLOGY,
+        }  # fmt: skip
     return cfg
 
 
@@ -180,6 +184,7 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
                 "team_spacing_samples": len(spacing),
                 "team_link_bytes_per_s_per_member": round(float(np.mean(link_rates)), 1) if link_rates else float("nan"),
                 "team_min_separation_m": TEAM_MIN_SEPARATION_M,
+                "team_topology": TEAM_TOPOLOGY,
             }
             if team
             else {}

@@ -231,3 +231,4 @@ target_sim:
 demo:
   duration_s: 180.0
   settle_s: 60.0
+  team_settle_s: 90.0

@@ -35,6 +35,7 @@ from rmpf_link.links.ports import free_port
 
 TEAM_NAME = "demo"
 TARGET_SPEED_M_S = 0.4
+
 TARGET_START_NED_M = (60.0, 0.0)  # the paper's loiter starts due north of its centre, heading west
 
 
@@ -111,7 +112,9 @@ def run_team(args: Any, cfg: Config, n: int, duration: float, out: Path) -> int:
                 print(f"warning: {ch.name} exited with {rc}; see {ch.log_path}", file=sys.stderr)
         for s, h in old.items():
             signal.signal(s, h)
-    result = score_team(out, [m[0] for m in members], config_from_dict(member_config(cfg, 0, n, uri, uri)), cfg.demo.settle_s)
+    # scored from demo.team_settle_s (90 s) after the last member engaged: from the demo's starts,
+    # the approach and then the spacing consensus (after a boat that had to turn behind) take ~90 s
+    result = score_team(out, [m[0] for m in members], config_from_dict(member_config(cfg, 0, n, uri, uri)), cfg.demo.team_settle_s)
     (out / "demo.json").write_text(json.dumps(result, indent=2) + "\n")
     if not args.no_plots:
         from rmpf_link.analysis.plotting import plot_log

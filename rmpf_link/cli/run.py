@@ -28,7 +28,8 @@ from rmpf_link.daemon.stop_signals import StopSignals
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="YAML configuration (default: the built-in defaults = config/default.yaml)")
     p.add_argument("--mavlink", help="pymavlink connection string, e.g. udpin:127.0.0.1:14551 or tcp:127.0.0.1:5760")
-    p.add_argument("--target", help="target URI: udp://HOST:PORT, zenoh://LOCATOR, zenoh+client://LOCATOR, mavlink+udp://HOST:PORT")
+    p.add_argument("--target", help="target URI: udp://HOST:PORT, zenoh://LOCATOR, zenoh+client://LOCATOR, mavlink+udp://HOST:PORT, "
+                   "nmea+udp://HOST:PORT, nmea+tcp://HOST:PORT, nmea+serial:///dev/ttyX (?mmsi=N: an AIS vessel; docs/marine.md)")
     p.add_argument("--log", help="log directory (default ./rmpf-logs/<UTC timestamp>/)")
     p.add_argument("--auto-engage", action="store_true", help="arm and switch to GUIDED/OFFBOARD at start-up")
     p.add_argument("--foxglove", metavar="HOST:PORT", help="serve a live Foxglove view (WebSocket) here; port 0 picks one (docs/viewing.md)")

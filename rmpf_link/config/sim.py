@@ -350,7 +350,9 @@ class DemoConfig:
 
     duration_s: float = 180.0
     settle_s: float = 60.0
+    team_settle_s: float = 90.0  # --team: scored from this long after the last member engaged (docs/team.md)
 
     def __post_init__(self) -> None:
         positive("duration_s", self.duration_s)
         non_negative("settle_s", self.settle_s)
+        non_negative("team_settle_s", self.team_settle_s)

@@ -30,7 +30,7 @@ class TeamConfig:
     publish_rate_hz: float = 5.0
     neighbour_timeout_s: float = 2.0  # a neighbour's report older than this drops out
     max_clock_skew_s: float = 0.5  # a report stamped further in the future than this is rejected (clocks must be synchronised)
-    topology: Literal["all", "ring", "explicit"] = "all"
+    topology: Literal["all", "ring", "explicit"] = "all"  # ring/explicit: only those keys are subscribed (large teams)
     neighbours: tuple[int, ...] = ()  # topology explicit: this member's neighbours
     min_separation_m: float = 5.0  # closer than this to a member ahead along the path: yield
     uri: str = "zenoh://tcp/127.0.0.1:7463"  # zenoh:// (peers; member 0 listens there) or zenoh+client:// (a router)

@@ -131,7 +131,9 @@ class TeamMember:
     def coordinate(self, now_s: float, gamma: float, pos_ned_m: tuple[float, ...]) -> Coordination | None:
         """The coordination of this tick (:func:`~rmpf_link.control.coordination.coordinate`); None: no fresh neighbour."""
         fresh = self.fresh(now_s)
-        if not fresh:
+        if not fresh or (self.cfg.topology != "all" and len(fresh) < len(self.neighbours)):
+            # ring / explicit: the gaps are to those neighbours; with one of them unheard a member
+            # would take the other for the whole team and make half a lap for it: follow alone
             self.last = None
             return None
         neighbours = [

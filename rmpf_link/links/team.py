@@ -14,7 +14,11 @@ In-process runs (tests, experiments) carry team messages without a link: the loc
 world (``sim/team_world.py``) hands them to each engine through a simulated lossy channel.
 
 Messages are published with congestion control DROP and ``express`` (a team report is
-perishable: the next one replaces it). The sink gets ``(payload, arrival_monotonic_s)`` on
+perishable: the next one replaces it). With ``topology: all`` a member subscribes to the team's
+wildcard and receives N - 1 messages per publish period; with ``ring`` or ``explicit`` it
+subscribes to its neighbours' keys only, so Zenoh delivers (and the member pays for) nothing
+else. Zenoh's receive path costs about 60 us of CPU per message on the reference machine
+(docs/team.md, "Cost"). The sink gets ``(payload, arrival_monotonic_s)`` on
 Zenoh's receiving thread and must not block; the member's own messages are not delivered to it.
 """
 
@@ -27,6 +31,7 @@ from typing import Any, Callable
 
 from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.config.team import TeamConfig
+from rmpf_link.control.coordination import neighbours_of
 from rmpf_link.links.base import Clock, LinkOpenError
 
 TeamSink = Callable[[bytes, float], None]
@@ -86,7 +91,8 @@ class ZenohTeamLink:
             self.counters["last_error"] = str(exc)
             return False
         pub = session.declare_publisher(self._own_key, congestion_control=zenoh.CongestionControl.DROP, express=True)
-        session.declare_subscriber(self._cfg.subscription_key, self._zc.direct_callback(self._on_sample))
+        for key in self._subscriptions():  # REMOTE: this session's own messages are not delivered back to it
+            session.declare_subscriber(key, self._zc.direct_callback(self._on_sample), allowed_origin=zenoh.Locality.REMOTE)
         with self._lock:
             if self._stop.is_set():
                 session.close()
@@ -94,14 +100,19 @@ class ZenohTeamLink:
             self._session, self._pub = session, pub
         return True
 
+    def _subscriptions(self) -> list[str]:
+        """The team's wildcard for ``topology: all``; else only the neighbours' keys (Zenoh then delivers nothing else)."""
+        c = self._cfg
+        if c.topology == "all":
+            return [c.subscription_key]
+        return [c.member_key(j) for j in neighbours_of(c.index, c.members, c.topology, c.neighbours)]
+
     def _retry(self) -> None:
         while not self._stop.wait(self._retry_s):
             if self._try_open():
                 return
 
     def _on_sample(self, sample: Any) -> None:
-        if str(sample.key_expr) == self._own_key:
-            return
         self.counters["received"] += 1
         try:
             self._sink(sample.payload.to_bytes(), self._clock())

@@ -16,7 +16,7 @@ from tests.helpers.procs import Proc
 def test_team_demo_engages_every_member_keeps_them_apart_and_leaves_nothing_running(tmp_path):
     out = tmp_path / "demo"
     cfg = tmp_path / "cfg.yaml"
-    cfg.write_text(yaml.safe_dump({**DEMO_OVERRIDES, "demo": {"settle_s": 15.0}}))  # the demo's boats, scored sooner
+    cfg.write_text(yaml.safe_dump({**DEMO_OVERRIDES, "demo": {"settle_s": 15.0, "team_settle_s": 15.0}}))  # the demo's boats, scored sooner
     p = Proc(["-m", "rmpf_link.cli", "demo", "--team", "3", "--duration", "45", "--no-plots", "--config", str(cfg), "--out", str(out)])
     rc = p.p.wait(timeout=240)
     assert rc == 0, (p.lines[-20:], p.err)

@@ -99,3 +99,25 @@ def test_a_client_member_waits_for_its_router():
 def test_a_bad_team_uri_is_refused():
     with pytest.raises(ValueError):
         config_from_dict({"team": {"name": "t", "uri": "udp://127.0.0.1:9"}})
+
+
+def test_a_ring_member_subscribes_to_its_neighbours_only():
+    n = 4
+    locator = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
+    router = open_router(locator)
+    cfgs = [config_from_dict({"team": {"name": "t", "index": i, "members": n, "topology": "ring",
+                                       "uri": f"zenoh+client://{locator}"}}).team for i in range(n)]  # fmt: skip
+    inboxes = [Inbox() for _ in range(n)]
+    links = [open_team_link(c, box) for c, box in zip(cfgs, inboxes)]
+    try:
+        def ring_heard() -> bool:
+            for i, link in enumerate(links):
+                link.publish(team_wire.encode(team_wire.TeamMessage(i, n, 0, 1.8e9, 0.0, 1.0, (0.0, 0.0, 0.0), 0.0, 0.0, True)))
+            return all(box.senders() == {(i - 1) % n, (i + 1) % n} for i, box in enumerate(inboxes))
+
+        assert wait_for(ring_heard, 15.0, poll_s=0.2), [box.senders() for box in inboxes]
+        assert all(2 not in box.senders() for box in inboxes[0:1])  # member 0 never receives member 2's messages
+    finally:
+        for link in links:
+            link.close()
+        router.close()

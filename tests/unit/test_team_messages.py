@@ -147,3 +147,12 @@ def test_outgoing_messages_at_the_publish_rate_carry_the_members_state():
     d = team_wire.decode(payloads[-1])
     assert (d.index, d.members, d.seq, d.gamma, d.pos_ned_m) == (0, 3, 4, 5.0, (1.0, 2.0, 0.0))
     assert d.t_unix_s == pytest.approx(WALL + 2.0)
+
+
+def test_a_ring_member_coordinates_only_while_it_hears_both_neighbours():
+    m = member(topology="ring", members=5)
+    assert m.on_bytes(team_wire.encode(msg(1, 0, 100.0, gamma=6.0, members=5)), 100.0, WALL) is None
+    assert m.coordinate(100.1, 0.0, (0.0, 0.0)) is None  # member 4 unheard: alone, not half a lap from member 1
+    assert m.on_bytes(team_wire.encode(msg(4, 0, 100.0, gamma=-6.0, members=5)), 100.0, WALL) is None
+    c = m.coordinate(100.1, 0.0, (50.0, 0.0))
+    assert c is not None and c.spacing_error_m == pytest.approx(0.0, abs=0.5)
