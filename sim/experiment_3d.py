@@ -15,13 +15,9 @@ upright body frame of docs/3d.md) against the SITL's ``ned3d`` plant with a 0.14
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -166,17 +162,3 @@ def table(data: dict[str, Any]) -> str:
         )
     lines.append(f"passed: {data['passed']} ({data['wall_s']} s)")
     return "\n".join(lines)
-
-
-def run(args: argparse.Namespace) -> int:
-    duration = args.duration if args.duration is not None else DURATION_S
-    if duration <= SETTLE_S:
-        print(f"error: --duration {duration:g} s must be longer than the {SETTLE_S:g} s settle time", file=sys.stderr)
-        return 2
-    data = experiment_3d(duration, max(1, args.jobs))
-    print(table(data))
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
-        print(f"wrote {args.json}")
-    return 0

@@ -17,14 +17,10 @@ with its own current (0.05-0.2 m/s, random direction), and fly the demo's boat p
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import random
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -149,17 +145,3 @@ def table(data: dict[str, Any]) -> str:
         lines.append(f"{r['members']:2d} {r['loss']:5.1f} {str(r['coordination']):>6s} {sp:>16s} {r['min_distance_m']:13.1f}  {mpf}")
     lines.append(f"({data['wall_s']} s)")
     return "\n".join(lines)
-
-
-def run(args: argparse.Namespace) -> int:
-    duration = args.duration if args.duration is not None else DURATION_S
-    if duration <= SETTLE_S:
-        print(f"error: --duration {duration:g} s must be longer than the {SETTLE_S:g} s settle time", file=sys.stderr)
-        return 2
-    data = experiment_team(duration, max(1, args.jobs))
-    print(table(data))
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
-        print(f"wrote {args.json}")
-    return 0

@@ -23,7 +23,7 @@ import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -43,6 +43,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", help="write plots (PNG) into this folder")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: all cores)")
     start_bearing.add_arguments(p)
+
+
+def run_and_report(args: argparse.Namespace, default_duration_s: float, settle_s: float,
+                   experiment: Callable[[float, int], dict[str, Any]], table: Callable[[dict[str, Any]], str]) -> int:  # fmt: skip
+    """An experiment's command: check ``--duration`` against its settle time, run, print ``table``, write ``--json``."""
+    duration = args.duration if args.duration is not None else default_duration_s
+    if duration <= settle_s:
+        print(f"error: --duration {duration:g} s must be longer than the {settle_s:g} s settle time", file=sys.stderr)
+        return 2
+    data = experiment(duration, max(1, args.jobs))
+    print(table(data))
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
+        print(f"wrote {args.json}")
+    return 0
 
 
 def _job(args: tuple[str, str, int, Scenario]) -> RunResult:
@@ -153,9 +169,11 @@ def run(args: argparse.Namespace) -> int:
     if args.name == "start-bearing":
         return start_bearing.run(args)
     if args.name == "3d":
-        return experiment_3d.run(args)
+        return run_and_report(args, experiment_3d.DURATION_S, experiment_3d.SETTLE_S, experiment_3d.experiment_3d, experiment_3d.table)
     if args.name == "team":
-        return experiment_team.run(args)
+        return run_and_report(
+            args, experiment_team.DURATION_S, experiment_team.SETTLE_S, experiment_team.experiment_team, experiment_team.table
+        )
     if args.seeds < 1:
         print("error: --seeds must be >= 1", file=sys.stderr)
         return 2

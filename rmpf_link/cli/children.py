@@ -78,3 +78,11 @@ def status(path: Path) -> dict[str, Any]:
         return json.loads(path.read_text())
     except (OSError, ValueError):
         return {}
+
+
+def stop_children(children: list[Child]) -> None:
+    """Stop the demo's children, the last started first; warn about any that did not exit cleanly."""
+    for ch in reversed(children):
+        rc = ch.stop()
+        if rc not in (0, -signal.SIGTERM):
+            print(f"warning: {ch.name} exited with {rc}; see {ch.log_path}", file=sys.stderr)

@@ -33,7 +33,7 @@ from rmpf_link.daemon.flightlog import read_flight_log
 from rmpf_link.links.ports import free_port
 from rmpf_link.control.factory import path_from_config
 from rmpf_link.analysis.scoring import summarise, true_mpf_errors
-from rmpf_link.cli.children import PROGRESS_PERIOD_S, Child, read_jsonl, status
+from rmpf_link.cli.children import PROGRESS_PERIOD_S, Child, read_jsonl, status, stop_children
 
 # The demo's configuration: config/boat.yaml's tuned boat profile (the defaults plus a steady
 # minimum forward speed); the defaults alone do not stall either (docs/actuation.md).
@@ -149,10 +149,7 @@ def run(args: argparse.Namespace) -> int:
                 next_progress += PROGRESS_PERIOD_S
             stop.wait(0.2)
     finally:
-        for ch in reversed(children):
-            rc = ch.stop()
-            if rc not in (0, -signal.SIGTERM):
-                print(f"warning: {ch.name} exited with {rc}; see {ch.log_path}", file=sys.stderr)
+        stop_children(children)
         for s, h in old.items():
             signal.signal(s, h)
 

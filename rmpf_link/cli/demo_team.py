@@ -27,7 +27,7 @@ import yaml
 
 from rmpf_link.analysis import team_scoring
 from rmpf_link.analysis.scoring import summarise, true_mpf_errors
-from rmpf_link.cli.children import PROGRESS_PERIOD_S, Child, read_jsonl, status
+from rmpf_link.cli.children import PROGRESS_PERIOD_S, Child, read_jsonl, status, stop_children
 from rmpf_link.config import Config, config_from_dict, to_dict
 from rmpf_link.control.factory import path_from_config
 from rmpf_link.daemon.flightlog import read_flight_log
@@ -106,10 +106,7 @@ def run_team(args: Any, cfg: Config, n: int, duration: float, out: Path) -> int:
                 next_progress += PROGRESS_PERIOD_S
             stop.wait(0.2)
     finally:
-        for ch in reversed(children):
-            rc = ch.stop()
-            if rc not in (0, -signal.SIGTERM):
-                print(f"warning: {ch.name} exited with {rc}; see {ch.log_path}", file=sys.stderr)
+        stop_children(children)
         for s, h in old.items():
             signal.signal(s, h)
     # scored from demo.team_settle_s (90 s) after the last member engaged: from the demo's starts,

@@ -71,3 +71,17 @@ def wait_for(predicate, timeout_s: float, poll_s: float = 0.2) -> bool:
         ev.wait(poll_s)
         waited += poll_s
     return predicate()
+
+
+def processes_naming(path: Path | str) -> list[str]:
+    """Command lines of the running processes that name ``path`` (what a demo started, left running)."""
+    left = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                cmd = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            except OSError:
+                continue
+            if str(path) in cmd:
+                left.append(cmd)
+    return left

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
-from tests.helpers.procs import Proc
+from tests.helpers.procs import Proc, processes_naming
 
 
 
@@ -35,13 +34,4 @@ def test_demo_engages_scores_and_leaves_nothing_running(tmp_path, via_router):
         log = (out / f"{name}.log").read_text()
         assert "READY" in log, name
     # nothing it started is left running (its children all name the output folder on their command lines)
-    left = []
-    for proc in Path("/proc").iterdir():
-        if proc.name.isdigit():
-            try:
-                cmd = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-            except OSError:
-                continue
-            if str(out) in cmd:
-                left.append(cmd)
-    assert left == []
+    assert processes_naming(out) == []

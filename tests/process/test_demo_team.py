@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 import yaml
 
 from rmpf_link.cli.demo import DEMO_OVERRIDES
-from tests.helpers.procs import Proc
+from tests.helpers.procs import Proc, processes_naming
 
 
 @pytest.mark.slow
@@ -30,13 +29,4 @@ def test_team_demo_engages_every_member_keeps_them_apart_and_leaves_nothing_runn
         assert t["index"] == i and sorted(t["neighbours_seen"]) == sorted(set(range(3)) - {i})  # heard over the router
         assert t["messages"]["accepted"] > 50 and summary["team_link"]["published"] > 50
     assert sum(line.startswith("t=") and "member 2" in line for line in p.lines) >= 3  # a progress line per member
-    left = []
-    for proc in Path("/proc").iterdir():
-        if proc.name.isdigit():
-            try:
-                cmd = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-            except OSError:
-                continue
-            if str(out) in cmd:
-                left.append(cmd)
-    assert left == []
+    assert processes_naming(out) == []
