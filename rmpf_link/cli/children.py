@@ -86,3 +86,19 @@ def stop_children(children: list[Child]) -> None:
         rc = ch.stop()
         if rc not in (0, -signal.SIGTERM):
             print(f"warning: {ch.name} exited with {rc}; see {ch.log_path}", file=sys.stderr)
+
+
+def not_started(children: list[Child], timeout_s: float = 30.0) -> Child | None:
+    """The first child that printed no READY within ``timeout_s`` or has exited; None when all are up."""
+    return next((ch for ch in children if not ch.ready.wait(timeout_s) or not ch.alive()), None)
+
+
+def stopped(children: list[Child]) -> list[str]:
+    """The names of the children that have exited."""
+    return [ch.name for ch in children if not ch.alive()]
+
+
+def error_text(st: dict[str, Any]) -> str:
+    """A status file's MPF error for a progress line (``-`` while there is none)."""
+    err = st.get("mpf_error_m")
+    return f"{err:6.2f} m" if isinstance(err, (int, float)) else "   -   "

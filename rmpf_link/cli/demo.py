@@ -33,7 +33,7 @@ from rmpf_link.daemon.flightlog import read_flight_log
 from rmpf_link.links.ports import free_port
 from rmpf_link.control.factory import path_from_config
 from rmpf_link.analysis.scoring import summarise, true_mpf_errors
-from rmpf_link.cli.children import PROGRESS_PERIOD_S, Child, read_jsonl, status, stop_children
+from rmpf_link.cli.children import PROGRESS_PERIOD_S, Child, error_text, not_started, read_jsonl, status, stop_children, stopped
 
 # The demo's configuration: config/boat.yaml's tuned boat profile (the defaults plus a steady
 # minimum forward speed); the defaults alone do not stall either (docs/actuation.md).
@@ -120,10 +120,10 @@ def run(args: argparse.Namespace) -> int:
                                          "--truth", str(out / "target_truth.jsonl")], out))  # fmt: skip
         children.append(Child("vehicle", ["-m", "sim.cli", "vehicle", "--config", c, "--mavlink",
                                           f"udpout:127.0.0.1:{mav_port}", "--truth", str(out / "vehicle_truth.jsonl")], out))  # fmt: skip
-        for ch in children:
-            if not ch.ready.wait(30.0) or not ch.alive():
-                print(f"error: {ch.name} did not start; see {ch.log_path}", file=sys.stderr)
-                return 1
+        late = not_started(children)
+        if late is not None:
+            print(f"error: {late.name} did not start; see {late.log_path}", file=sys.stderr)
+            return 1
         print("all processes READY; the daemon auto-engages the SITL vehicle", flush=True)
         if "foxglove=" in daemon.ready_line:
             print(f"live view: {daemon.ready_line.split('foxglove=', 1)[1].split()[0]} (Foxglove: Open connection)", flush=True)
@@ -133,8 +133,8 @@ def run(args: argparse.Namespace) -> int:
             now = time.monotonic()
             if now - t0 >= duration:
                 break
-            if not all(ch.alive() for ch in children):
-                dead = [ch.name for ch in children if not ch.alive()]
+            dead = stopped(children)
+            if dead:
                 print(f"error: {', '.join(dead)} stopped early; see the logs in {out}", file=sys.stderr)
                 break
             if now >= next_progress:
@@ -143,9 +143,7 @@ def run(args: argparse.Namespace) -> int:
                 acc = st.get("target_samples_accepted", 0) or 0
                 lost = (st.get("target_samples_lost", 0) or 0) + (st.get("target_samples_rejected", 0) or 0)
                 loss = 100.0 * lost / (acc + lost) if acc + lost else 0.0
-                err = st.get("mpf_error_m")
-                err_s = f"{err:6.2f} m" if isinstance(err, (int, float)) else "   -   "
-                print(f"t={now - t0:6.1f} s  {st.get('state', 'starting'):12s} |e_v| {err_s}  link loss {loss:4.1f} %", flush=True)
+                print(f"t={now - t0:6.1f} s  {st.get('state', 'starting'):12s} |e_v| {error_text(st)}  link loss {loss:4.1f} %", flush=True)
                 next_progress += PROGRESS_PERIOD_S
             stop.wait(0.2)
     finally:

@@ -27,7 +27,7 @@ import yaml
 
 from rmpf_link.analysis import team_scoring
 from rmpf_link.analysis.scoring import summarise, true_mpf_errors
-from rmpf_link.cli.children import PROGRESS_PERIOD_S, Child, read_jsonl, status, stop_children
+from rmpf_link.cli.children import PROGRESS_PERIOD_S, Child, error_text, not_started, read_jsonl, status, stop_children, stopped
 from rmpf_link.config import Config, config_from_dict, to_dict
 from rmpf_link.control.factory import path_from_config
 from rmpf_link.daemon.flightlog import read_flight_log
@@ -86,23 +86,22 @@ def run_team(args: Any, cfg: Config, n: int, duration: float, out: Path) -> int:
         for i, (d, path, port) in enumerate(members):
             children.append(Child(f"vehicle-{i}", ["-m", "sim.cli", "vehicle", "--config", str(path), "--mavlink",
                                                    f"udpout:127.0.0.1:{port}", "--truth", str(d / "vehicle_truth.jsonl")], out))  # fmt: skip
-        for ch in children:
-            if not ch.ready.wait(30.0) or not ch.alive():
-                print(f"error: {ch.name} did not start; see {ch.log_path}", file=sys.stderr)
-                return 1
+        late = not_started(children)
+        if late is not None:
+            print(f"error: {late.name} did not start; see {late.log_path}", file=sys.stderr)
+            return 1
         print(f"all processes READY; {n} daemons auto-engage their SITL boats, team '{TEAM_NAME}' via the router", flush=True)
         t0 = time.monotonic()
         next_progress = t0
         while not stop.is_set() and time.monotonic() - t0 < duration:
-            if not all(ch.alive() for ch in children):
-                print(f"error: {', '.join(ch.name for ch in children if not ch.alive())} stopped early", file=sys.stderr)
+            dead = stopped(children)
+            if dead:
+                print(f"error: {', '.join(dead)} stopped early; see the logs in {out}", file=sys.stderr)
                 break
             if time.monotonic() >= next_progress:
                 for i, (d, _, _) in enumerate(members):
                     st = status(d / "daemon" / "status.json")
-                    err = st.get("mpf_error_m")
-                    err_s = f"{err:6.2f} m" if isinstance(err, (int, float)) else "   -   "
-                    print(f"t={time.monotonic() - t0:6.1f} s  member {i}  {st.get('state', 'starting'):12s} |e_v| {err_s}", flush=True)
+                    print(f"t={time.monotonic() - t0:6.1f} s  member {i}  {st.get('state', 'starting'):12s} |e_v| {error_text(st)}", flush=True)
                 next_progress += PROGRESS_PERIOD_S
             stop.wait(0.2)
     finally:

@@ -61,11 +61,9 @@ from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
 from rmpf_link.control import frame3d
-from rmpf_link.control.coordination import Coordination
 from rmpf_link.control import steering as steering_id
 from rmpf_link.guidance.intake import TargetDatum, Verdict
 from rmpf_link.guidance.record import tick_record
-from rmpf_link.guidance.team import TeamMember
 from rmpf_link.guidance.tick import Guidance, TickResult, VehicleStatus
 from rmpf_link.mavlink.autopilot_client import (
     SEVERITY_CRITICAL,
@@ -119,9 +117,8 @@ class DaemonEngine:
         self, cfg: Config, hmac_key: bytes | None = None, auto_engage: bool | None = None, team_key: bytes | None = None
     ) -> None:
         self.cfg = cfg
-        self.guidance = Guidance(cfg, hmac_key=hmac_key)
-        self.team = TeamMember(cfg.team, cfg.path, cfg.controller.gamma_dot_d_m_s, team_key) if cfg.team.enabled else None
-        self.guidance.team = self.team
+        self.guidance = Guidance(cfg, hmac_key=hmac_key, team_key=team_key)
+        self.team = self.guidance.team
         uri = parse_target_uri(cfg.target_link.uri)
         # only our wire format numbers its samples: no losses are counted from other feeds' seq
         self.guidance.intake.sequenced = uri.feed == "rmpf"
@@ -308,7 +305,7 @@ class DaemonEngine:
             team_payload = self.team.outgoing(
                 now_s, wall_minus_mono_s, s.gamma, s.gamma_dot, tuple(vehicle.pose.pos_ned_m), s.e_norm_m, True
             )
-            team_part = _team_record(self.team.last)
+            team_part = (self.team.last,)
         record = functools.partial(tick_record, now_s, vehicle, result, link, self.last_heading_command, team_part)
         return TickOutput(messages, result, lines, record, team_payload)
 
@@ -468,16 +465,3 @@ class DaemonEngine:
             "team": self.team.summary() if self.team is not None else None,
             "autopilot": {"dialect": self.client.dialect, **self.client.counters},
         }
-
-
-def _team_record(c: Coordination | None) -> dict[str, Any]:
-    """The flight log's ``team`` part of a tick: the coordination used (nothing fresh: alone)."""
-    if c is None:
-        return {"alone": True}
-    return {
-        "alone": False,
-        "nominal_m_s": round(c.nominal_m_s, 6),
-        "correction_m_s": round(c.correction_m_s, 6),
-        "yield": round(c.yield_factor, 6),
-        "spacing_error_m": round(c.spacing_error_m, 6),
-    }

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from rmpf_link.control.coordination import Coordination
 from rmpf_link.control.frame3d import HeadingCommand, frame_angles
 from rmpf_link.guidance.tick import TickResult, VehicleStatus
 
@@ -22,14 +23,15 @@ def tick_record(
     r: TickResult,
     link: dict[str, int],
     heading_cmd: HeadingCommand | None = None,
-    team: dict[str, Any] | None = None,
+    team: tuple[Coordination | None] | None = None,
 ) -> dict[str, Any]:
     """The flight-log record of a tick at ``now_s``: ``link`` is the target intake's counters at that tick.
 
     ``vehicle.heading_rad`` is the vehicle's own heading (ATTITUDE); ``law_frame`` the roll, pitch
     and heading of the body frame the law used (in 3D the daemon's upright frame, docs/3d.md);
-    ``heading_cmd`` the 3D heading-rate command sent with the setpoint; ``team`` the team
-    coordination of the tick (docs/team.md).
+    ``heading_cmd`` the 3D heading-rate command sent with the setpoint; ``team`` (a team member
+    that streamed: a 1-tuple) the team coordination of the tick, None inside it when the member
+    heard nobody and followed alone (docs/team.md).
     """
     est = r.estimate
     rec: dict[str, Any] = {
@@ -85,7 +87,18 @@ def tick_record(
             "holding": heading_cmd.holding,
         }
     if team is not None:
-        rec["team"] = team
+        c = team[0]
+        rec["team"] = (
+            {"alone": True}
+            if c is None
+            else {
+                "alone": False,
+                "nominal_m_s": _num(c.nominal_m_s),
+                "correction_m_s": _num(c.correction_m_s),
+                "yield": _num(c.yield_factor),
+                "spacing_error_m": _num(c.spacing_error_m),
+            }
+        )
     if r.override:
         rec["override"] = r.override
     if r.transition is not None:

@@ -77,7 +77,7 @@ class Guidance:
     (``setpoints``, ``standoff_overrides``, ``actuation_ticks``, ``transitions``, time in each state).
     """
 
-    def __init__(self, cfg: Config, hmac_key: bytes | None = None) -> None:
+    def __init__(self, cfg: Config, hmac_key: bytes | None = None, team_key: bytes | None = None) -> None:
         cfg = cfg.with_feed_defaults()  # the target feed's timeouts where the config leaves them unset
         self.cfg = cfg
         self.n = cfg.controller.n
@@ -96,7 +96,9 @@ class Guidance:
         self.standoff_overrides = 0
         self.actuation_ticks = {actuation.MODE_SPEED_FLOOR: 0, actuation.MODE_TURN_BEHIND: 0}
         self.unsupported: str | None = None  # the vehicle cannot be flown by this law: never stream
-        self.team: TeamMember | None = None  # set by the engine when a team is configured
+        self.team = (  # this member's side of the team (docs/team.md), None: no team
+            TeamMember(cfg.team, cfg.path, cfg.controller.gamma_dot_d_m_s, team_key) if cfg.team.enabled else None
+        )
         self._turn_side = 0
         self.actuation_params = self._actuation_params("rudder" if cfg.vehicle.steering == "auto" else cfg.vehicle.steering)
         self._last_tick: float | None = None

@@ -16,7 +16,6 @@ decodes them, :mod:`rmpf_link.codec.marine`), stamped with the arrival time on `
 
 from __future__ import annotations
 
-import selectors
 import socket
 import threading
 import time
@@ -24,7 +23,7 @@ from typing import Any, Callable
 
 from rmpf_link.guidance.intake import TargetDatum
 from rmpf_link.links.base import Clock, LinkCounters, LinkOpenError, Sink
-from rmpf_link.links.udp import UDP_MAX_DATAGRAM, _udp_bind
+from rmpf_link.links.udp import UdpSubscriber
 
 BACKOFF_MIN_S = 0.5
 BACKOFF_MAX_S = 10.0
@@ -71,53 +70,11 @@ class _Reader:
         return self.counters.as_dict()
 
 
-class NmeaUdpSubscriber(_Reader):
-    """Binds HOST:PORT (port 0: any free port, see :attr:`port`); each datagram is one datum."""
-
-    transport = "nmea+udp"
+class NmeaUdpSubscriber(UdpSubscriber):
+    """``nmea+udp://``: the UDP subscriber, each datagram delivered as NMEA lines (one datum)."""
 
     def __init__(self, host: str, port: int, sink: Sink, clock: Clock = time.monotonic) -> None:
-        super().__init__(sink, clock)
-        self._sock = _udp_bind(host, port)
-        self.host, self.port = self._sock.getsockname()[:2]
-        self._wake_r, self._wake_w = socket.socketpair()
-        self._thread.start()
-
-    def _run(self) -> None:
-        sel = selectors.DefaultSelector()
-        sel.register(self._sock, selectors.EVENT_READ)
-        sel.register(self._wake_r, selectors.EVENT_READ)
-        try:
-            while not self._stop.is_set():
-                for key, _ in sel.select():
-                    if key.fileobj is self._wake_r:
-                        return
-                    self._drain()
-        finally:
-            sel.close()
-
-    def _drain(self) -> None:
-        for _ in range(256):
-            try:
-                data, addr = self._sock.recvfrom(UDP_MAX_DATAGRAM)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError as exc:
-                self.counters.last_error = f"recv: {exc}"
-                return
-            self._deliver(data, f"{addr[0]}:{addr[1]}")
-
-    def close(self) -> None:
-        if self._stop.is_set():
-            return
-        self._stop.set()
-        try:
-            self._wake_w.send(b"x")
-        except OSError:
-            pass
-        self._thread.join(timeout=2.0)
-        for s in (self._sock, self._wake_r, self._wake_w):
-            s.close()
+        super().__init__(host, port, sink, nmea=True, clock=clock)
 
 
 class LineSplitter:
@@ -263,7 +220,9 @@ class NmeaSerialSubscriber(_Reader):
         self._thread.join(timeout=2.0)
 
 
-def open_nmea_subscriber(kind: str, host: str, port: int, device: str, baud: int, gpsd: bool, sink: Sink, clock: Clock) -> _Reader:
+def open_nmea_subscriber(
+    kind: str, host: str, port: int, device: str, baud: int, gpsd: bool, sink: Sink, clock: Clock
+) -> _Reader | UdpSubscriber:
     """The subscriber of an ``nmea+*`` URI's parts (see :func:`rmpf_link.links.factory.open_subscriber`)."""
     if kind == "nmea+udp":
         return NmeaUdpSubscriber(host, port, sink, clock)

@@ -38,7 +38,8 @@ def _udp_bind(host: str, port: int) -> socket.socket:
 class UdpSubscriber:
     """Binds HOST:PORT (port 0: any free port, see :attr:`port`) and receives datagrams on a thread.
 
-    ``mavlink=False``: each datagram is one wire sample, delivered as bytes.
+    ``mavlink=False``: each datagram is one wire sample, delivered as bytes; ``nmea=True``: NMEA 0183
+    lines (several sentences may share a datagram), one datum for the engine's marine feed.
     ``mavlink=True``: each datagram is parsed as MAVLink; FOLLOW_TARGET / GLOBAL_POSITION_INT are
     delivered; with ``key`` only frames passing the signature check, our clock being ``wall_clock``.
     """
@@ -50,6 +51,7 @@ class UdpSubscriber:
         sink: Sink,
         *,
         mavlink: bool = False,
+        nmea: bool = False,
         key: bytes | None = None,
         clock: Clock = time.monotonic,
         wall_clock: Clock = time.time,
@@ -57,8 +59,8 @@ class UdpSubscriber:
     ) -> None:
         self._sink = sink
         self._clock = clock
-        self.transport = transport or ("mavlink+udp" if mavlink else "udp")
-        self._rx = Receiver(self.transport, mavlink=mavlink, key=key, wall_clock=wall_clock)
+        self.transport = transport or ("mavlink+udp" if mavlink else "nmea+udp" if nmea else "udp")
+        self._rx = Receiver(self.transport, mavlink=mavlink, key=key, wall_clock=wall_clock, nmea=nmea)
         self._sock = _udp_bind(host, port)
         self.host, self.port = self._sock.getsockname()[:2]
         self._wake_r, self._wake_w = socket.socketpair()
