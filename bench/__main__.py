@@ -63,6 +63,7 @@ REQUIRED_KEYS = (
     "ais_decode_us_p50",
     "team_20_spacing_error_m_rms",
     "team_20_cpu_percent_per_daemon",
+    "team_20_cpu_overhead_percent_per_daemon",
     "team_20_link_bytes_per_s_per_member",
 )
 

@@ -143,6 +143,7 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
     overruns = 0
     spacing: list[float] = []
     link_rates: list[float] = []
+    received_rates: list[float] = []
     for log in logs:
         summ = log.parent / "summary.json"
         if summ.exists():
@@ -151,6 +152,7 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
             streaming_s = sum(float(s.get("time_in_state_s", {}).get(k, 0.0)) for k in ("ENGAGED", "TARGET_LOST"))
             if team and s.get("team_link") and streaming_s > 0:  # members publish while they stream
                 link_rates.append(float(s["team_link"].get("bytes_published", 0)) / streaming_s)
+                received_rates.append(float(s["team"]["messages"]["received"]) / streaming_s)
         ticks = tick_records(log)
         spacing += [r["team"]["spacing_error_m"] for r in ticks
                     if t_from <= r["t"] <= t_to and isinstance(r.get("team"), dict) and not r["team"].get("alone", True)]  # fmt: skip
@@ -183,6 +185,7 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
                 "team_spacing_error_m_rms": float(np.sqrt(np.mean(np.square(spacing)))) if spacing else float("nan"),
                 "team_spacing_samples": len(spacing),
                 "team_link_bytes_per_s_per_member": round(float(np.mean(link_rates)), 1) if link_rates else float("nan"),
+                "team_messages_received_per_s_per_member": round(float(np.mean(received_rates)), 1) if received_rates else float("nan"),
                 "team_min_separation_m": TEAM_MIN_SEPARATION_M,
                 "team_topology": TEAM_TOPOLOGY,
             }
@@ -194,7 +197,7 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
 
 def run(quick: bool) -> Figures:
     """The fleet (each follower alone), its sleep-loop floor, then the same fleet as one coordinated team."""
-    n, window = (4, 3.0) if quick else (20, 30.0)
+    n, window = (4, 3.0) if quick else (20, 60.0)
     with (
         tempfile.TemporaryDirectory(prefix="bench-fleet-") as d,
         tempfile.TemporaryDirectory(prefix="bench-fleet-floor-") as df,

@@ -111,7 +111,9 @@ team:
   gain_1_s: 0.5
   max_rate_m_s: 0.5
   publish_rate_hz: 5.0
-  neighbour_timeout_s: 2.0
+  event_threshold_m: 0.25
+  heartbeat_s: 2.0
+  neighbour_timeout_s: 5.0
   max_clock_skew_s: 0.5
   topology: all
   neighbours: []

@@ -104,6 +104,9 @@ def score(tw: TeamWorld, cfg: Config, settle_s: float) -> dict[str, Any]:
         "engaged": [w.state == "ENGAGED" for w in tw.members],
         "team_messages_lost": sum(w.engine.team.stats.lost for w in tw.members if w.engine.team is not None),
         "team_messages_accepted": sum(w.engine.team.stats.accepted for w in tw.members if w.engine.team is not None),
+        "team_messages_published_per_s_per_member": round(
+            sum(w.engine.team.stats.published for w in tw.members if w.engine.team is not None) / len(tw.members) / tw.t_s, 3
+        ),
     }
 
 
@@ -137,11 +140,14 @@ def table(data: dict[str, Any]) -> str:
     lines = [
         f"experiment team: boats on a 20 m circle about a target loitering at 0.4 m/s, after {data['settle_s']:g} s "
         f"(min separation {data['min_separation_m']:g} m)",
-        f"{'N':>2s} {'loss':>5s} {'coord':>6s} {'spacing rms [m]':>16s} {'min dist [m]':>13s}  mpf rms per member [m]",
+        f"{'N':>2s} {'loss':>5s} {'coord':>6s} {'spacing rms [m]':>16s} {'min dist [m]':>13s} {'msgs/s':>7s}  mpf rms per member [m]",
     ]
     for r in data["cases"]:
         sp = "-" if r["spacing_error_rms_m"] is None else f"{r['spacing_error_rms_m']:.2f}"
         mpf = " ".join("-" if e is None else f"{e:.2f}" for e in r["mpf_error_rms_m"])
-        lines.append(f"{r['members']:2d} {r['loss']:5.1f} {str(r['coordination']):>6s} {sp:>16s} {r['min_distance_m']:13.1f}  {mpf}")
+        lines.append(
+            f"{r['members']:2d} {r['loss']:5.1f} {str(r['coordination']):>6s} {sp:>16s} {r['min_distance_m']:13.1f} "
+            f"{r['team_messages_published_per_s_per_member']:7.2f}  {mpf}"
+        )
     lines.append(f"({data['wall_s']} s)")
     return "\n".join(lines)

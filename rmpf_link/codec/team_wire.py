@@ -1,19 +1,21 @@
-"""Team message wire format, version 1: one member's state, bytes in and out (no I/O).
+"""Team message wire format, version 2: one member's state, bytes in and out (no I/O).
 
 Little-endian, fixed 80-byte part, then an optional HMAC-SHA256 tag (32 bytes over every byte
 before it) when flag bit 1 is set. Layout and rules: ``docs/team.md``, "Wire format".
 
     offset size field
     0      4    magic b"RMPT"
-    4      1    version (1)
+    4      1    version (2)
     5      1    member index
     6      1    members (the team's size as the sender knows it)
     7      1    flags: bit 0 engaged (streaming to its vehicle), bit 1 tag present
     8      4    seq (u32, +1 per message of this sender)
     12     8    t_unix_s (f64, the sender's clock when gamma was taken)
     20     8    gamma (f64, path parameter)
-    28     8    gamma_dot (f64)
-    36     24   position NED (3 x f64, the controlled point p_v + R_v eps, metres about the EKF origin)
+    28     8    gamma_dot (f64, the rate to extrapolate gamma with: the sender's gamma_dot low-passed over 1 s)
+    36     24   position in the target frame (3 x f64: the vehicle relative to the target, forward,
+                right, down, metres; every member estimates the same target, so no two vehicles'
+                EKF origins need to agree)
     60     8    ||e_v|| (f64)
     68     8    |e_i|, its spacing error (T-1) (f64, gamma units)
     76     4    reserved (0)
@@ -45,7 +47,7 @@ from rmpf_link.codec.wire import (
 )
 
 MAGIC = b"RMPT"
-VERSION = 1
+VERSION = 2  # 2: the position is in the target frame (1: NED about the sender's EKF origin)
 FLAG_ENGAGED = 0x01
 FLAG_TAG = 0x02
 KNOWN_FLAGS = FLAG_ENGAGED | FLAG_TAG
@@ -67,7 +69,7 @@ class TeamMessage:
     t_unix_s: float
     gamma: float
     gamma_dot: float
-    pos_ned_m: tuple[float, float, float]
+    pos_target_m: tuple[float, float, float]  # the vehicle in the target frame (forward, right, down), metres
     e_norm_m: float
     spacing_error_m: float
     engaged: bool
@@ -78,7 +80,7 @@ def encode(m: TeamMessage, key: bytes | None = None) -> bytes:
     flags = (FLAG_ENGAGED if m.engaged else 0) | (FLAG_TAG if key is not None else 0)
     body = _FIXED.pack(
         MAGIC, VERSION, m.index, m.members, flags, m.seq & 0xFFFFFFFF, m.t_unix_s, m.gamma, m.gamma_dot,
-        *m.pos_ned_m, m.e_norm_m, m.spacing_error_m, 0,
+        *m.pos_target_m, m.e_norm_m, m.spacing_error_m, 0,
     )  # fmt: skip
     if key is None:
         return body

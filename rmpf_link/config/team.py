@@ -27,8 +27,10 @@ class TeamConfig:
     spacing_m: tuple[float, ...] | None = None  # each member's offset along the path (gamma units; None: even on a closed path)
     gain_1_s: float = 0.5  # k_c of the consensus term (0: coordination off, each member follows alone)
     max_rate_m_s: float = 0.5  # |consensus term| bound; must stay below controller.gamma_dot_d_m_s
-    publish_rate_hz: float = 5.0
-    neighbour_timeout_s: float = 2.0  # a neighbour's report older than this drops out
+    publish_rate_hz: float = 5.0  # the most a member publishes (every 1 / rate s while its gamma departs from its last report)
+    event_threshold_m: float = 0.25  # publish when gamma departs this far (arc) from what the others predict; 0: every 1 / publish_rate_hz
+    heartbeat_s: float = 2.0  # and at least this often (a member that sent nothing for neighbour_timeout_s drops out)
+    neighbour_timeout_s: float = 5.0  # a neighbour's report older than this drops out
     max_clock_skew_s: float = 0.5  # a report stamped further in the future than this is rejected (clocks must be synchronised)
     topology: Literal["all", "ring", "explicit"] = "all"  # ring/explicit: only those keys are subscribed (large teams)
     neighbours: tuple[int, ...] = ()  # topology explicit: this member's neighbours
@@ -47,7 +49,18 @@ class TeamConfig:
         non_negative("gain_1_s", self.gain_1_s)
         non_negative("max_rate_m_s", self.max_rate_m_s)
         positive("publish_rate_hz", self.publish_rate_hz)
+        non_negative("event_threshold_m", self.event_threshold_m)
+        positive("heartbeat_s", self.heartbeat_s)
         positive("neighbour_timeout_s", self.neighbour_timeout_s)
+        if self.heartbeat_s < 1.0 / self.publish_rate_hz:
+            raise InvalidValue(
+                "heartbeat_s", self.heartbeat_s, f"expected at least 1 / publish_rate_hz = {1.0 / self.publish_rate_hz:g} s"
+            )
+        if self.heartbeat_s >= self.neighbour_timeout_s:
+            raise InvalidValue(
+                "heartbeat_s", self.heartbeat_s,
+                f"expected less than neighbour_timeout_s ({self.neighbour_timeout_s:g} s), or a quiet member times out",
+            )  # fmt: skip
         non_negative("max_clock_skew_s", self.max_clock_skew_s)
         non_negative("min_separation_m", self.min_separation_m)
         if self.spacing_m is not None and len(self.spacing_m) != self.members:

@@ -64,6 +64,7 @@ from rmpf_link.control import frame3d
 from rmpf_link.control import steering as steering_id
 from rmpf_link.guidance.intake import TargetDatum, Verdict
 from rmpf_link.guidance.record import tick_record
+from rmpf_link.guidance.team import target_frame_position_m
 from rmpf_link.guidance.tick import Guidance, TickResult, VehicleStatus
 from rmpf_link.mavlink.autopilot_client import (
     SEVERITY_CRITICAL,
@@ -302,9 +303,8 @@ class DaemonEngine:
         team_payload = team_part = None
         if self.team is not None and result.step is not None and vehicle.pose is not None:
             s = result.step
-            team_payload = self.team.outgoing(
-                now_s, wall_minus_mono_s, s.gamma, s.gamma_dot, tuple(vehicle.pose.pos_ned_m), s.e_norm_m, True
-            )
+            pos = target_frame_position_m(vehicle.pose.pos_ned_m, result.estimate.target_state(self.guidance.n))
+            team_payload = self.team.outgoing(now_s, wall_minus_mono_s, s.gamma, s.gamma_dot, pos, s.e_norm_m, True)
             team_part = (self.team.last,)
         record = functools.partial(tick_record, now_s, vehicle, result, link, self.last_heading_command, team_part)
         return TickOutput(messages, result, lines, record, team_payload)

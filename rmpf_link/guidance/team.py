@@ -4,7 +4,8 @@
 target intake is: :meth:`TeamMember.on_bytes` for every team message that arrives (from the
 Zenoh team link, or the lockstep world's lossy channel), :meth:`TeamMember.coordinate` once a
 tick (the law's nominal gamma_dot, :mod:`rmpf_link.control.coordination`) and
-:meth:`TeamMember.outgoing` once a tick (this member's message, at ``team.publish_rate_hz``).
+:meth:`TeamMember.outgoing` once a tick (this member's message when its neighbours need one:
+event-triggered, with a heartbeat that shortens with the loss measured on the team link).
 
 Clocks (docs/team.md, "Time"): members' clocks are synchronised (NTP/chrony or GPS time, as
 the target link assumes for our wire format). Each message carries its sender's UNIX time;
@@ -21,17 +22,24 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from rmpf_link.codec import team_wire
 from rmpf_link.codec.team_wire import TeamMessage
 from rmpf_link.codec.wire import BadTag, DecodeError
 from rmpf_link.config.schema import PathConfig
 from rmpf_link.config.team import TeamConfig
-from rmpf_link.control.coordination import Coordination, Neighbour, coordinate, horizontal_distance_m, neighbours_of
+from rmpf_link.control.coordination import Coordination, Neighbour, coordinate, horizontal_distance_m, neighbours_of, wrap
+from rmpf_link.model.poses import TargetState
 
 PUBLISH_SLACK_S = 1e-3  # a tick this close to the publish time publishes (ticks jitter by microseconds)
+RATE_FILTER_S = 1.0  # the time constant of the gamma_dot a member sends (its neighbours' predictor)
+LOSS_WINDOW_S = 10.0  # the time constant of the team-link loss a member measures (seq gaps)
+MISS_PROBABILITY = 1e-4  # the heartbeat keeps P(a loss burst outlasts neighbour_timeout_s), per message, below this
 REJECTION_REASONS = (
     "malformed", "bad_tag", "other_team_size", "self", "not_a_neighbour", "duplicate", "out_of_order", "stale", "future",
 )  # fmt: skip
@@ -52,11 +60,77 @@ class TeamStats:
     lost: int = 0
     rejected: Counter[str] = field(default_factory=Counter)
     published: int = 0
+    published_events: int = 0  # of those, sent before the heartbeat because gamma departed from the prediction
     seen: set[int] = field(default_factory=set)
     spacing_sq_sum: float = 0.0
     spacing_n: int = 0
     min_distance_m: float = math.inf
     separation_yield_ticks: int = 0
+
+
+def target_frame_position_m(pos_ned_m: Sequence[float], target: TargetState) -> tuple[float, ...]:
+    """R_t^T (p - p_t): a vehicle's position in the (estimated) target frame, planar or 3D, as team messages carry it."""
+    n = len(target.pos_ned_m)
+    rel = np.asarray(target.rot).T @ (np.asarray(pos_ned_m[:n], dtype=float) - target.pos_ned_m)
+    return tuple(float(x) for x in rel)
+
+
+class _LossMeter:
+    """Team-link losses from seq gaps, exponentially weighted over ``window_s``: messages received,
+    lost, and loss bursts (a gap of g > 1 is one burst of g - 1 lost messages)."""
+
+    def __init__(self, window_s: float) -> None:
+        self.window_s = window_s
+        self.got = self.lost = self.bursts = 0.0
+        self._t_s: float | None = None
+
+    def _decay(self, now_s: float) -> None:
+        if self._t_s is not None and now_s > self._t_s:
+            f = math.exp(-(now_s - self._t_s) / self.window_s)
+            self.got *= f
+            self.lost *= f
+            self.bursts *= f
+        self._t_s = now_s if self._t_s is None else max(self._t_s, now_s)
+
+    def add(self, now_s: float, lost: int) -> None:
+        """One message received after ``lost`` missing ones from the same sender."""
+        self._decay(now_s)
+        self.got += 1.0
+        if lost > 0:
+            self.lost += lost
+            self.bursts += 1.0
+
+    def fraction(self, now_s: float) -> float:
+        """The fraction of messages lost."""
+        self._decay(now_s)
+        total = self.got + self.lost
+        return self.lost / total if total > 0.0 else 0.0
+
+    def at(self, now_s: float) -> tuple[float, float]:
+        """(s, q): the fraction of messages that start a loss burst, the chance a lost one is followed by another."""
+        self._decay(now_s)
+        total = self.got + self.lost
+        if total <= 0.0 or self.lost <= 0.0:
+            return 0.0, 0.0
+        return self.bursts / total, 1.0 - self.bursts / self.lost
+
+
+def heartbeat_interval_s(cfg: TeamConfig, burst_start: float, burst_continue: float) -> float:
+    """The longest gap between this member's messages on the team link measured (docs/team.md, "When a member publishes").
+
+    A neighbour times this member out when a loss burst outlasts ``neighbour_timeout_s`` = T,
+    i.e. spans T / h messages: with s the fraction of messages that start a burst and q the
+    chance that a lost message is followed by another (q = 1 - 1 / mean burst length),
+    s q^(T/h - 1) <= ``MISS_PROBABILITY`` gives h <= T / (1 + ln(s / MISS_PROBABILITY) / ln(1 / q)),
+    clamped to [1 / ``publish_rate_hz``, ``heartbeat_s``]: a clean link gets the heartbeat, a
+    lossy one up to the full rate.
+    """
+    lo, hi = 1.0 / cfg.publish_rate_hz, cfg.heartbeat_s
+    if burst_start <= MISS_PROBABILITY:
+        return hi
+    q = min(max(burst_continue, 1e-9), 1.0 - 1e-9)
+    h = cfg.neighbour_timeout_s / (1.0 + math.log(burst_start / MISS_PROBABILITY) / math.log(1.0 / q))
+    return max(lo, min(hi, h))
 
 
 class TeamMember:
@@ -72,7 +146,11 @@ class TeamMember:
         self.stats = TeamStats()
         self._held: dict[int, _Held] = {}
         self._seq = 0
-        self._next_publish_s = -math.inf
+        self._next_allowed_s = -math.inf  # the next time the publish rate allows a message
+        self._sent: tuple[float, float, float] | None = None  # the last message's (time, gamma, rate)
+        self._rate = 0.0
+        self._rate_t_s: float | None = None
+        self._loss = _LossMeter(LOSS_WINDOW_S)
         self.last: Coordination | None = None
 
     # ------------------------------------------------------------------ in
@@ -114,6 +192,9 @@ class TeamMember:
             gap = (m.seq - held.msg.seq) & 0xFFFFFFFF
             if 1 < gap < 0x80000000:  # a restarted sender (seq from 0 again) counts no loss
                 self.stats.lost += gap - 1
+                self._loss.add(arrival_s, gap - 1)
+            else:
+                self._loss.add(arrival_s, 0)
         self._held[m.index] = _Held(m, t_mono)
         self.stats.seen.add(m.index)
         return None
@@ -128,8 +209,12 @@ class TeamMember:
                 out[j] = (h.msg, max(0.0, age))
         return out
 
-    def coordinate(self, now_s: float, gamma: float, pos_ned_m: tuple[float, ...]) -> Coordination | None:
-        """The coordination of this tick (:func:`~rmpf_link.control.coordination.coordinate`); None: no fresh neighbour."""
+    def coordinate(self, now_s: float, gamma: float, pos_target_m: tuple[float, ...]) -> Coordination | None:
+        """The coordination of this tick (:func:`~rmpf_link.control.coordination.coordinate`); None: no fresh neighbour.
+
+        ``pos_target_m``: this vehicle in the target frame (:func:`target_frame_position_m`), as the
+        neighbours report theirs: distances between members need no common EKF origin.
+        """
         fresh = self.fresh(now_s)
         if not fresh or (self.cfg.topology != "all" and len(fresh) < len(self.neighbours)):
             # ring / explicit: the gaps are to those neighbours; with one of them unheard a member
@@ -137,7 +222,7 @@ class TeamMember:
             self.last = None
             return None
         neighbours = [
-            Neighbour(j, m.gamma + m.gamma_dot * age, horizontal_distance_m(pos_ned_m, m.pos_ned_m))
+            Neighbour(j, m.gamma + m.gamma_dot * age, horizontal_distance_m(pos_target_m, m.pos_target_m))
             for j, (m, age) in sorted(fresh.items())
         ]
         c = self.cfg
@@ -161,23 +246,58 @@ class TeamMember:
         wall_minus_mono_s: float,
         gamma: float,
         gamma_dot: float,
-        pos_ned_m: tuple[float, ...],
+        pos_target_m: tuple[float, ...],
         e_norm_m: float,
         engaged: bool,
     ) -> bytes | None:
-        """This member's message when one is due (``team.publish_rate_hz``), else None."""
-        if now_s < self._next_publish_s - PUBLISH_SLACK_S:
+        """This member's message when one is due, else None: call once a tick (docs/team.md, "When a member publishes").
+
+        Event-triggered (logic-based communication, Aguiar and Pascoal 2007): the neighbours
+        predict gamma_j(t) = gamma_sent + rate_sent (t - t_sent) from the last message; a member
+        publishes when its gamma departs from that prediction by ``team.event_threshold_m`` (at
+        most every 1 / ``team.publish_rate_hz``) or a heartbeat after its last message
+        (``team.heartbeat_s``, shorter on a lossy link: :func:`heartbeat_interval_s`).
+        The rate it sends is gamma_dot low-passed over ``RATE_FILTER_S`` (gamma_dot itself
+        carries the tracking term g_err, noisy with the target estimate).
+        """
+        rate = self._smoothed_rate(now_s, gamma_dot)
+        c = self.cfg
+        if now_s < self._next_allowed_s - PUBLISH_SLACK_S:
             return None
-        nxt = self._next_publish_s + 1.0 / self.cfg.publish_rate_hz
-        self._next_publish_s = nxt if nxt > now_s else now_s + 1.0 / self.cfg.publish_rate_hz  # no catch-up bursts
+        sent = self._sent
+        heartbeat = self.heartbeat_s(now_s)
+        if sent is not None and c.event_threshold_m > 0.0 and now_s - sent[0] < heartbeat - PUBLISH_SLACK_S:
+            predicted = sent[1] + sent[2] * (now_s - sent[0])
+            if abs(wrap(gamma - predicted, self.period)) < c.event_threshold_m:
+                return None
+            self.stats.published_events += 1
+        nxt = self._next_allowed_s + 1.0 / c.publish_rate_hz
+        self._next_allowed_s = nxt if nxt > now_s else now_s + 1.0 / c.publish_rate_hz  # no catch-up bursts
+        self._sent = (now_s, gamma, rate)
         spacing = abs(self.last.spacing_error_m) if self.last is not None else 0.0
-        p = (float(pos_ned_m[0]), float(pos_ned_m[1]), float(pos_ned_m[2]) if len(pos_ned_m) > 2 else 0.0)
-        msg = TeamMessage(
-            self.cfg.index, self.cfg.members, self._seq, now_s + wall_minus_mono_s, gamma, gamma_dot, p, e_norm_m, spacing, engaged
-        )
+        p = (float(pos_target_m[0]), float(pos_target_m[1]), float(pos_target_m[2]) if len(pos_target_m) > 2 else 0.0)
+        msg = TeamMessage(c.index, c.members, self._seq, now_s + wall_minus_mono_s, gamma, rate, p, e_norm_m, spacing, engaged)
         self._seq = (self._seq + 1) & 0xFFFFFFFF
         self.stats.published += 1
         return team_wire.encode(msg, self.key)
+
+    def heartbeat_s(self, now_s: float) -> float:
+        """The heartbeat for the losses measured until ``now_s`` (:func:`heartbeat_interval_s`)."""
+        return heartbeat_interval_s(self.cfg, *self._loss.at(now_s))
+
+    def measured_loss(self, now_s: float) -> float:
+        """The fraction of the neighbours' messages lost (seq gaps) over about the last ``LOSS_WINDOW_S``."""
+        return self._loss.fraction(now_s)
+
+    def _smoothed_rate(self, now_s: float, gamma_dot: float) -> float:
+        """gamma_dot through a first-order low-pass of time constant ``RATE_FILTER_S`` (exact for any tick interval)."""
+        if self._rate_t_s is None:
+            self._rate = gamma_dot
+        else:
+            a = 1.0 - math.exp(-max(0.0, now_s - self._rate_t_s) / RATE_FILTER_S)
+            self._rate += a * (gamma_dot - self._rate)
+        self._rate_t_s = now_s
+        return self._rate
 
     # ------------------------------------------------------------------ summary
     def summary(self) -> dict[str, Any]:
@@ -193,7 +313,8 @@ class TeamMember:
             "min_distance_m": st.min_distance_m if math.isfinite(st.min_distance_m) else None,
             "separation_yield_ticks": st.separation_yield_ticks,
             "messages": {
-                "published": st.published, "received": st.received, "accepted": st.accepted, "lost": st.lost,
+                "published": st.published, "published_events": st.published_events,
+                "received": st.received, "accepted": st.accepted, "lost": st.lost,
                 "rejected": {r: st.rejected[r] for r in REJECTION_REASONS if st.rejected[r]},
             },  # fmt: skip
         }

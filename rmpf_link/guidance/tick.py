@@ -27,7 +27,7 @@ from rmpf_link.control.step import StepOutput
 from rmpf_link.estimation import make_estimator
 from rmpf_link.estimation.types import TargetEstimate
 from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
-from rmpf_link.guidance.team import TeamMember
+from rmpf_link.guidance.team import TeamMember, target_frame_position_m
 from rmpf_link.model.geometry import Array
 from rmpf_link.model.paths import nearest_gamma
 from rmpf_link.model.poses import VehiclePose
@@ -189,7 +189,7 @@ class Guidance:
         target = est.target_state(self.n)
         nominal = None
         if self.team is not None:  # the team's coordination of gamma_dot (docs/team.md); None: alone
-            coord = self.team.coordinate(now_s, self.controller.gamma, tuple(vehicle.pose.pos_ned_m))
+            coord = self.team.coordinate(now_s, self.controller.gamma, target_frame_position_m(vehicle.pose.pos_ned_m, target))
             nominal = coord.nominal_m_s if coord is not None else None
         step = self.controller.step(vehicle.pose, target, dt if self._engaged_at != now_s else 0.0, nominal)
         command, override, mode = self._actuate(step, vehicle.pose, est)

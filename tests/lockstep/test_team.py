@@ -25,12 +25,14 @@ def test_coordinated_team_at_30_percent_bursty_loss(members):
     assert max(r["mpf_error_rms_m"]) <= 1.0
     assert r["min_distance_m"] >= 5.0
     assert r["team_messages_lost"] > 0  # the channel did lose messages
+    assert r["team_messages_published_per_s_per_member"] > 3.0  # the measured loss shortened the heartbeat
 
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_consensus_converges_from_random_phases_with_every_link_up(seed):
     on = E.run_case(3, 0.0, True, seed=seed, duration_s=450.0)
     assert on["spacing_error_rms_m"] <= 1.0 and all(on["engaged"])
+    assert on["team_messages_published_per_s_per_member"] < 1.0  # a clean link: the 2 s heartbeat and events (docs/team.md)
 
 
 def members(n: int = 3, seed: int = 0) -> list:
@@ -100,6 +102,9 @@ def test_garbage_forged_and_replayed_team_messages_are_rejected_and_counted(tmp_
         ({"name": "t", "members": 3, "max_rate_m_s": 1.5}, "team.max_rate_m_s"),
         ({"name": "t", "members": 3, "gain_1_s": -1}, "team.gain_1_s"),
         ({"name": "bad name!"}, "team.name"),
+        ({"name": "t", "members": 3, "heartbeat_s": 5.0}, "team.heartbeat_s"),  # not below the 5 s timeout
+        ({"name": "t", "members": 3, "heartbeat_s": 0.1}, "team.heartbeat_s"),  # shorter than 1 / 5 Hz
+        ({"name": "t", "members": 3, "event_threshold_m": -0.1}, "team.event_threshold_m"),
     ],
 )
 def test_team_config_errors_exit_2_naming_the_key(tmp_path, capsys, team, key):

@@ -27,6 +27,7 @@ def test_team_demo_engages_every_member_keeps_them_apart_and_leaves_nothing_runn
         summary = json.loads((out / f"member-{i}" / "daemon" / "summary.json").read_text())
         t = summary["team"]
         assert t["index"] == i and sorted(t["neighbours_seen"]) == sorted(set(range(3)) - {i})  # heard over the router
-        assert t["messages"]["accepted"] > 50 and summary["team_link"]["published"] > 50
+        # event-triggered on a clean link: about a message every 1.4 s per member (docs/team.md)
+        assert t["messages"]["accepted"] >= 20 and summary["team_link"]["published"] >= 10
     assert sum(line.startswith("t=") and "member 2" in line for line in p.lines) >= 3  # a progress line per member
     assert processes_naming(out) == []

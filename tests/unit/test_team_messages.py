@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import struct
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -13,21 +14,22 @@ from rmpf_link.codec import team_wire
 from rmpf_link.codec.team_wire import TeamMessage
 from rmpf_link.codec.wire import BadFlags, BadMagic, BadTag, BadVersion, DecodeError, NonFinite, OutOfRange, TrailingBytes, Truncated
 from rmpf_link.config import config_from_dict
-from rmpf_link.guidance.team import TeamMember
+from rmpf_link.guidance.team import MISS_PROBABILITY, RATE_FILTER_S, TeamMember, heartbeat_interval_s, target_frame_position_m
+from rmpf_link.model.poses import TargetState
 
 KEY = bytes(range(32))
 WALL = 1.8e9  # wall minus monotonic
 
 
 def msg(index: int = 1, seq: int = 0, t_mono: float = 100.0, gamma: float = 10.0, members: int = 3, **kw) -> TeamMessage:
-    base = dict(gamma_dot=1.0, pos_ned_m=(1.0, 2.0, 0.0), e_norm_m=0.3, spacing_error_m=0.5, engaged=True)
+    base = dict(gamma_dot=1.0, pos_target_m=(1.0, 2.0, 0.0), e_norm_m=0.3, spacing_error_m=0.5, engaged=True)
     base.update(kw)
     return TeamMessage(index, members, seq, WALL + t_mono, gamma, **base)
 
 
 def test_layout_is_the_documented_one():
     b = team_wire.encode(msg())
-    assert len(b) == 80 and b[:4] == b"RMPT" and b[4] == 1 and (b[5], b[6], b[7]) == (1, 3, 1)
+    assert len(b) == 80 and b[:4] == b"RMPT" and b[4] == 2 and (b[5], b[6], b[7]) == (1, 3, 1)
     assert struct.unpack_from("<I", b, 8)[0] == 0 and struct.unpack_from("<d", b, 20)[0] == 10.0
     tagged = team_wire.encode(msg(), KEY)
     assert len(tagged) == 112 and tagged[7] == 3 and tagged[:80] != b  # the flag differs, so the body does
@@ -50,7 +52,7 @@ def test_round_trip(index, seq, t, gamma, rate, pos, e, engaged, tagged):
         (lambda b: b[:40], Truncated),
         (lambda b: b + b"x", TrailingBytes),
         (lambda b: b"XXXX" + b[4:], BadMagic),
-        (lambda b: b[:4] + b"\x02" + b[5:], BadVersion),
+        (lambda b: b[:4] + b"\x01" + b[5:], BadVersion),  # version 1 had NED positions about each EKF origin
         (lambda b: b[:7] + b"\x81" + b[8:], BadFlags),
         (lambda b: b[:20] + struct.pack("<d", math.nan) + b[28:], NonFinite),
         (lambda b: b[:5] + b"\x07" + b[6:], OutOfRange),  # member 7 of 3
@@ -98,7 +100,7 @@ def test_a_member_holds_fresh_reports_and_advances_them():
     assert set(fresh) == {1, 2} and fresh[1][1] == pytest.approx(1.0)
     c = m.coordinate(101.0, -30.0, (50.0, 0.0))
     assert c is not None and math.isfinite(c.nominal_m_s)
-    assert m.fresh(103.5) == {} and m.coordinate(103.5, 0.0, (0.0, 0.0)) is None  # timed out: alone
+    assert m.fresh(105.5) == {} and m.coordinate(105.5, 0.0, (0.0, 0.0)) is None  # timed out (5 s): alone
 
 
 def test_rejections_are_counted_by_reason_and_losses_from_seq_gaps():
@@ -108,7 +110,7 @@ def test_rejections_are_counted_by_reason_and_losses_from_seq_gaps():
         (team_wire.encode(msg(1, members=4)), "other_team_size"),
         (team_wire.encode(msg(0)), "self"),
         (team_wire.encode(msg(1, 0, 100.0 + 5.0)), "future"),
-        (team_wire.encode(msg(1, 0, 100.0 - 5.0)), "stale"),
+        (team_wire.encode(msg(1, 0, 100.0 - 6.0)), "stale"),
     ]
     for payload, reason in cases:
         assert m.on_bytes(payload, 100.0, WALL) == reason
@@ -136,17 +138,60 @@ def test_ring_members_ignore_others_and_hmac_rejects_forged_and_untagged():
     good = team_wire.encode(msg(1, 3, 100.0), KEY)
     assert m.on_bytes(good, 100.0, WALL) is None
     assert m.on_bytes(good, 100.5, WALL) == "duplicate"  # a replay of a held message
-    assert m.on_bytes(good, 103.0, WALL) == "stale"  # and later
+    assert m.on_bytes(good, 106.0, WALL) == "stale"  # and later
 
 
-def test_outgoing_messages_at_the_publish_rate_carry_the_members_state():
-    m = member(publish_rate_hz=2.0)
+def test_without_an_event_threshold_messages_go_at_the_publish_rate_and_carry_the_members_state():
+    m = member(publish_rate_hz=2.0, event_threshold_m=0.0)
     sent = [m.outgoing(t / 10, WALL, 5.0, 1.0, (1.0, 2.0), 0.2, True) for t in range(0, 21)]
     payloads = [p for p in sent if p is not None]
     assert len(payloads) == 5  # t = 0, 0.5, 1.0, 1.5, 2.0
     d = team_wire.decode(payloads[-1])
-    assert (d.index, d.members, d.seq, d.gamma, d.pos_ned_m) == (0, 3, 4, 5.0, (1.0, 2.0, 0.0))
+    assert (d.index, d.members, d.seq, d.gamma, d.pos_target_m) == (0, 3, 4, 5.0, (1.0, 2.0, 0.0))
     assert d.t_unix_s == pytest.approx(WALL + 2.0)
+
+
+def test_a_member_whose_gamma_goes_as_predicted_sends_only_heartbeats_and_a_departure_at_once():
+    m = member()  # 5 Hz at most, heartbeat 2 s, threshold 0.25 m
+    sent = {k: m.outgoing(k / 10, WALL, 3.0 + 0.8 * k / 10, 0.8, (0.0, 0.0), 0.1, True) for k in range(0, 61)}
+    assert [k for k, p in sent.items() if p is not None] == [0, 20, 40, 60]  # the neighbours' prediction holds
+    assert team_wire.decode(sent[60]).gamma_dot == pytest.approx(0.8)
+    assert m.outgoing(6.1, WALL, 3.0 + 0.8 * 6.1 + 0.2, 0.8, (0.0, 0.0), 0.1, True) is None  # 0.2 m off: under the threshold
+    assert m.outgoing(6.2, WALL, 3.0 + 0.8 * 6.2 + 0.3, 0.8, (0.0, 0.0), 0.1, True) is not None  # 0.3 m off: now
+    assert m.outgoing(6.3, WALL, 3.0 + 0.8 * 6.3 + 1.0, 0.8, (0.0, 0.0), 0.1, True) is None  # the 5 Hz bound
+    assert m.outgoing(6.4, WALL, 3.0 + 0.8 * 6.4 + 1.0, 0.8, (0.0, 0.0), 0.1, True) is not None
+    assert m.summary()["messages"] == {
+        "published": 6, "published_events": 2, "received": 0, "accepted": 0, "lost": 0, "rejected": {}
+    }  # fmt: skip
+
+
+def test_the_rate_sent_is_gamma_dot_low_passed():
+    m = member(event_threshold_m=0.0, publish_rate_hz=10.0)
+    m.outgoing(0.0, WALL, 0.0, 1.0, (0.0, 0.0), 0.0, True)
+    rates = [team_wire.decode(m.outgoing(k / 10, WALL, 0.0, 2.0, (0.0, 0.0), 0.0, True)).gamma_dot for k in range(1, 31)]
+    expected = [2.0 - math.exp(-k / 10 / RATE_FILTER_S) for k in range(1, 31)]  # a step from 1 to 2 m/s
+    assert rates == pytest.approx(expected, rel=1e-12)
+
+
+def test_the_heartbeat_shortens_with_the_loss_bursts_measured():
+    cfg = member().cfg  # timeout 5 s, heartbeat 2 s, 5 Hz
+    assert heartbeat_interval_s(cfg, 0.0, 0.0) == 2.0  # a clean link
+    assert heartbeat_interval_s(cfg, MISS_PROBABILITY / 2, 0.5) == 2.0
+    s_, q = 0.21, 0.3  # independent losses, p = 0.3: bursts start at p (1 - p), continue with p
+    assert heartbeat_interval_s(cfg, s_, q) == pytest.approx(5.0 / (1 + math.log(s_ / MISS_PROBABILITY) / math.log(1 / q)))
+    assert heartbeat_interval_s(cfg, 0.06, 0.8) == 0.2  # 30 % in bursts of 5: the 5 Hz bound
+    m = member()
+    for k in range(60):  # member 1 sends every 0.2 s; each 10 messages, the 3 after the 6th are lost
+        if k % 10 not in (6, 7, 8):
+            m.on_bytes(team_wire.encode(msg(1, k, 100.0 + 0.2 * k)), 100.0 + 0.2 * k, WALL)
+    assert m.measured_loss(112.0) == pytest.approx(0.3, abs=0.03)
+    sent = [m.outgoing(112.0 + k / 10, WALL, 3.0 + 0.8 * k / 10, 0.8, (0.0, 0.0), 0.1, True) for k in range(0, 11)]
+    h = m.heartbeat_s(112.0)  # s = 0.1, q = 2/3: 0.28 s
+    assert h == pytest.approx(5.0 / (1 + math.log(0.1 / MISS_PROBABILITY) / math.log(1.5)), rel=0.05)
+    assert sum(p is not None for p in sent) == 4  # every 0.3 s (the first tick past h) though gamma goes as predicted
+    for k in range(60, 600):  # then a clean link: the bursts fade from the measure and the heartbeat comes back
+        m.on_bytes(team_wire.encode(msg(1, k, 100.0 + 0.2 * k)), 100.0 + 0.2 * k, WALL)
+    assert m.heartbeat_s(220.0) == 2.0
 
 
 def test_a_ring_member_coordinates_only_while_it_hears_both_neighbours():
@@ -156,3 +201,22 @@ def test_a_ring_member_coordinates_only_while_it_hears_both_neighbours():
     assert m.on_bytes(team_wire.encode(msg(4, 0, 100.0, gamma=-6.0, members=5)), 100.0, WALL) is None
     c = m.coordinate(100.1, 0.0, (50.0, 0.0))
     assert c is not None and c.spacing_error_m == pytest.approx(0.0, abs=0.5)
+
+
+def test_positions_go_in_the_target_frame_so_members_need_no_common_ekf_origin():
+    """Two vehicles 6 m apart, each in NED about its own EKF origin (1 km apart), each with the target in that frame."""
+    psi = 0.7
+    rot = np.array([[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]])
+    target_a = TargetState(np.array([100.0, 50.0]), rot, np.zeros(2), 0.0)  # member a's frame
+    shift = np.array([-1000.0, 250.0])  # member b's origin is elsewhere: every NED position differs by it
+    target_b = TargetState(target_a.pos_ned_m + shift, rot, np.zeros(2), 0.0)
+    a_ned, b_ned = np.array([110.0, 50.0]), np.array([110.0, 56.0]) + shift
+    pa, pb = target_frame_position_m(a_ned, target_a), target_frame_position_m(b_ned, target_b)
+    assert pa == pytest.approx((10 * math.cos(psi), -10 * math.sin(psi)))  # R^T (p - p_t)
+    m = member()
+    payload = m.outgoing(100.0, WALL, 0.0, 1.0, pb, 0.1, True)  # b's message, as member 1's, heard by a
+    d = team_wire.decode(payload)
+    heard = TeamMessage(1, 3, 0, WALL + 100.0, 10.0, 1.0, d.pos_target_m, 0.1, 0.0, True)
+    assert m.on_bytes(team_wire.encode(heard), 100.0, WALL) is None
+    m.coordinate(100.0, 0.0, pa)
+    assert m.stats.min_distance_m == pytest.approx(6.0)
