@@ -34,6 +34,7 @@ from rmpf_link.codec.wire import BadTag, DecodeError
 from rmpf_link.config.schema import PathConfig
 from rmpf_link.config.team import TeamConfig
 from rmpf_link.control.coordination import Coordination, Neighbour, coordinate, horizontal_distance_m, neighbours_of, wrap
+from rmpf_link.control.factory import path_from_config
 from rmpf_link.model.poses import TargetState
 
 PUBLISH_SLACK_S = 1e-3  # a tick this close to the publish time publishes (ticks jitter by microseconds)
@@ -139,6 +140,7 @@ class TeamMember:
     def __init__(self, cfg: TeamConfig, path: PathConfig, gamma_dot_d_m_s: float, key: bytes | None = None) -> None:
         self.cfg = cfg
         self.period = path.gamma_period
+        self.path = path_from_config(path)  # where a neighbour's path point has gone since its report
         self.offsets = cfg.spacing_m  # None: even spacing, the members keep their order ((T-1), docs/team.md)
         self.neighbours = frozenset(neighbours_of(cfg.index, cfg.members, cfg.topology, cfg.neighbours))
         self.gamma_dot_d = gamma_dot_d_m_s
@@ -221,10 +223,7 @@ class TeamMember:
             # would take the other for the whole team and make half a lap for it: follow alone
             self.last = None
             return None
-        neighbours = [
-            Neighbour(j, m.gamma + m.gamma_dot * age, horizontal_distance_m(pos_target_m, m.pos_target_m))
-            for j, (m, age) in sorted(fresh.items())
-        ]
+        neighbours = [self._neighbour(j, m, age, pos_target_m) for j, (m, age) in sorted(fresh.items())]
         c = self.cfg
         out = coordinate(
             gamma, self.offsets, c.index, neighbours, self.period, self.gamma_dot_d, c.gain_1_s, c.max_rate_m_s,
@@ -238,6 +237,22 @@ class TeamMember:
             st.separation_yield_ticks += 1
         self.last = out
         return out
+
+    def _neighbour(self, j: int, m: TeamMessage, age_s: float, pos_target_m: tuple[float, ...]) -> Neighbour:
+        """Neighbour j now: gamma advanced with its rate; its position moved along the path with it.
+
+        A vehicle tracks its path point, so in the target frame it has moved by about
+        p_d(gamma_now) - p_d(gamma_sent) since its report. Only worked out when that could bring
+        it within the separation's reach (the arc bounds the chord): the others keep the
+        reported distance.
+        """
+        g_now = m.gamma + m.gamma_dot * age_s
+        d = horizontal_distance_m(pos_target_m, m.pos_target_m)
+        if d - abs(g_now - m.gamma) < 2.0 * self.cfg.min_separation_m:
+            shift = self.path.position(g_now) - self.path.position(m.gamma)
+            moved = (m.pos_target_m[0] + float(shift[0]), m.pos_target_m[1] + float(shift[1]))
+            d = horizontal_distance_m(pos_target_m, moved)
+        return Neighbour(j, g_now, d)
 
     # ------------------------------------------------------------------ out
     def outgoing(

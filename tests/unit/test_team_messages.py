@@ -220,3 +220,18 @@ def test_positions_go_in_the_target_frame_so_members_need_no_common_ekf_origin()
     assert m.on_bytes(team_wire.encode(heard), 100.0, WALL) is None
     m.coordinate(100.0, 0.0, pa)
     assert m.stats.min_distance_m == pytest.approx(6.0)
+
+
+def test_a_neighbours_position_moves_along_the_path_with_its_gamma_since_its_report():
+    """Reported 10 m of arc behind 2 s ago at 3 m/s: now 4 m behind (a 20 m circle), closer than reported."""
+    m = member()
+    p = m.path
+    here = tuple(float(x) for x in p.position(0.0))
+    there = tuple(float(x) for x in p.position(-10.0)) + (0.0,)
+    report = TeamMessage(1, 3, 0, WALL + 98.0, -10.0, 3.0, there, 0.1, 0.0, True)
+    assert m.on_bytes(team_wire.encode(report), 98.0, WALL) is None
+    m.coordinate(100.0, 0.0, here)
+    assert m.stats.min_distance_m == pytest.approx(2 * 20.0 * math.sin(4.0 / 40.0))  # the chord of 4 m of arc
+    far = TeamMessage(2, 3, 0, WALL + 98.0, 60.0, 1.0, tuple(float(x) for x in p.position(60.0)) + (0.0,), 0.1, 0.0, True)
+    m.on_bytes(team_wire.encode(far), 98.0, WALL)
+    assert m._neighbour(2, far, 2.0, here).distance_m == pytest.approx(math.dist(here, p.position(60.0)))  # out of reach: as reported
