@@ -64,7 +64,6 @@ from rmpf_link.control import frame3d
 from rmpf_link.control import steering as steering_id
 from rmpf_link.guidance.intake import TargetDatum, Verdict
 from rmpf_link.guidance.record import tick_record
-from rmpf_link.guidance.team import target_frame_position_m
 from rmpf_link.guidance.tick import Guidance, TickResult, VehicleStatus
 from rmpf_link.mavlink.autopilot_client import (
     SEVERITY_CRITICAL,
@@ -301,10 +300,9 @@ class DaemonEngine:
         link = {"accepted": self.guidance.intake.accepted, "rejected": self.guidance.intake.rejected_total,
                 "lost_seq": self.guidance.intake.lost_seq}  # fmt: skip
         team_payload = team_part = None
-        if self.team is not None and result.step is not None and vehicle.pose is not None:
+        if self.team is not None and result.step is not None and result.team_pos_m is not None:
             s = result.step
-            pos = target_frame_position_m(vehicle.pose.pos_ned_m, result.estimate.target_state(self.guidance.n))
-            team_payload = self.team.outgoing(now_s, wall_minus_mono_s, s.gamma, s.gamma_dot, pos, s.e_norm_m, True)
+            team_payload = self.team.outgoing(now_s, wall_minus_mono_s, s.gamma, s.gamma_dot, result.team_pos_m, s.e_norm_m, True)
             team_part = (self.team.last,)
         record = functools.partial(tick_record, now_s, vehicle, result, link, self.last_heading_command, team_part)
         return TickOutput(messages, result, lines, record, team_payload)

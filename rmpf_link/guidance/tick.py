@@ -66,6 +66,7 @@ class TickResult:
     override: str | None  # why the law's command was replaced (stand-off), else None
     setpoint: Array | None = None  # what goes into the setpoint: ``command`` with the yaw rate scheduled (rudder)
     actuation: str | None = None  # planar: the actuation rule used (actuation.MODE_*)
+    team_pos_m: tuple[float, ...] | None = None  # in a team: the vehicle in the target frame, as team messages carry it
 
 
 class Guidance:
@@ -187,9 +188,10 @@ class Guidance:
             return TickResult(self.state, transition, None, None, est, None)
 
         target = est.target_state(self.n)
-        nominal = None
+        nominal = team_pos = None
         if self.team is not None:  # the team's coordination of gamma_dot (docs/team.md); None: alone
-            coord = self.team.coordinate(now_s, self.controller.gamma, target_frame_position_m(vehicle.pose.pos_ned_m, target))
+            team_pos = target_frame_position_m(vehicle.pose.pos_ned_m, target)
+            coord = self.team.coordinate(now_s, self.controller.gamma, team_pos)
             nominal = coord.nominal_m_s if coord is not None else None
         step = self.controller.step(vehicle.pose, target, dt if self._engaged_at != now_s else 0.0, nominal)
         command, override, mode = self._actuate(step, vehicle.pose, est)
@@ -209,7 +211,7 @@ class Guidance:
         self._errors.append((now_s, step.e_norm_m))
         while self._errors and self._errors[0][0] < now_s - RMS_WINDOW_S:
             self._errors.popleft()
-        return TickResult(self.state, transition, command, step, est, override, setpoint, mode)
+        return TickResult(self.state, transition, command, step, est, override, setpoint, mode, team_pos)
 
     # ------------------------------------------------------------------ pieces
     def _engage(self, now_s: float, pose: VehiclePose | None, est: TargetEstimate) -> None:
