@@ -5,6 +5,12 @@
 * ``publish --listen LOCATOR --rate HZ --stamps FILE``: Zenoh peer publishing wire-format
   target samples (the paper loiter) on the target key; just before each ``put`` it reads
   ``time.monotonic()`` and, at SIGTERM, writes ``{seq: t_monotonic_s}`` as JSON to FILE;
+* ``team-publish --connect LOCATOR --index I --rate HZ --slot-hz S``: Zenoh client publishing
+  80-byte payloads on ``bench/team/I`` at a mean of HZ a second, at random times (``--slot-hz 0``)
+  or, as team members do, at the instants of the grid of UNIX time of S slots a second (each slot
+  taken with probability HZ / S) (:func:`~rmpf_link.guidance.team.publish_slot_s`);
+* ``team-listen --connect LOCATOR``: Zenoh client subscribed to ``bench/team/*`` that does nothing
+  with what it gets (with the daemon's handler), the process whose CPU ``bench.team_slots`` reads;
 
 All run until SIGTERM/SIGINT and exit 0.
 """
@@ -14,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import random
 import signal
 import threading
 import time
@@ -21,11 +28,13 @@ import time
 import zenoh
 
 from rmpf_link.codec.wire import TargetSample, encode_sample
+from rmpf_link.guidance.team import publish_slot_s
 from rmpf_link.links import zenoh_config
 from rmpf_link.links.base import DEFAULT_KEY_EXPR
 from sim.trajectories.closed_form import ExactLoiter
 
 PING_KEY, PONG_KEY = "bench/ping", "bench/pong"
+TEAM_KEY = "bench/team"
 
 
 def _stop_event() -> threading.Event:
@@ -76,13 +85,58 @@ def publish(locator: str, rate_hz: float, stamps_path: str) -> int:
     return 0
 
 
+def team_publish(locator: str, index: int, rate_hz: float, slot_hz: float) -> int:
+    stop = _stop_event()
+    session = zenoh_config.open_session(zenoh_config.client_connect(locator))
+    pub = session.declare_publisher(f"{TEAM_KEY}/{index}", congestion_control=zenoh.CongestionControl.DROP, express=True)
+    rnd = random.Random(index)
+    payload = bytes(80)
+    print(f"READY team-publish={index}", flush=True)
+    while True:
+        if slot_hz > 0.0:  # the next slot's instant; taken with probability rate / slot rate
+            wait_s, go = publish_slot_s(time.time() + 1e-3, slot_hz) - time.time(), rnd.random() < rate_hz / slot_hz
+        else:
+            wait_s, go = rnd.expovariate(rate_hz), True
+        if stop.wait(max(0.0, wait_s)):
+            break
+        if go:
+            pub.put(payload)
+    session.close()
+    return 0
+
+
+def team_listen(locator: str) -> int:
+    stop = _stop_event()
+    session = zenoh_config.open_session(zenoh_config.client_connect(locator))
+    sub = session.declare_subscriber(f"{TEAM_KEY}/*", zenoh_config.direct_callback(lambda sample: None))
+    print("READY team-listen", flush=True)
+    while not stop.wait(0.5):
+        pass
+    sub.undeclare()
+    session.close()
+    return 0
+
+
 def main() -> int:
     p = argparse.ArgumentParser(prog="python -m bench.peers")
-    p.add_argument("kind", choices=["echo", "publish"])
-    p.add_argument("--listen", required=True, help="Zenoh locator, e.g. tcp/127.0.0.1:PORT")
-    p.add_argument("--rate", type=float, default=20.0, help="publish: samples per second")
+    p.add_argument("kind", choices=["echo", "publish", "team-publish", "team-listen"])
+    p.add_argument("--listen", help="echo, publish: Zenoh locator, e.g. tcp/127.0.0.1:PORT")
+    p.add_argument("--connect", help="team-*: the router's Zenoh locator")
+    p.add_argument("--rate", type=float, default=20.0, help="publish, team-publish: messages per second")
     p.add_argument("--stamps", default="stamps.json", help="publish: where to write {seq: t_monotonic_s}")
+    p.add_argument("--index", type=int, default=0, help="team-publish: the key's member index")
+    p.add_argument("--slot-hz", type=float, default=0.0, help="team-publish: slots a second (0: random times)")
     a = p.parse_args()
+    if a.kind.startswith("team-"):
+        if not a.connect:
+            p.error(f"{a.kind} needs --connect")
+        if a.kind == "team-listen":
+            return team_listen(a.connect)
+        if not (a.rate > 0 and math.isfinite(a.rate)) or not (a.slot_hz == 0 or a.slot_hz >= a.rate):
+            p.error("--rate must be > 0 and --slot-hz 0 or at least --rate")
+        return team_publish(a.connect, a.index, a.rate, a.slot_hz)
+    if not a.listen:
+        p.error(f"{a.kind} needs --listen")
     if a.kind == "echo":
         return echo(a.listen)
     if not (a.rate > 0 and math.isfinite(a.rate)):

@@ -3,7 +3,8 @@
 Each member is a :class:`~sim.lockstep.World` (its own SITL vehicle and daemon engine, the same
 target trajectory and samples: every member hears the same target publisher). The worlds are
 stepped together tick by tick; after each tick every member's team message (if one was due) is
-offered to a :class:`~sim.channel.Channel` per receiver (loss, bursts, delay, duplicates,
+offered, at its slot's instant as the Zenoh team link sends it
+(:func:`~rmpf_link.guidance.team.publish_slot_s`), to a :class:`~sim.channel.Channel` per receiver (loss, bursts, delay, duplicates,
 reordering of the existing channel model) and handed to the receiving engine when it is due,
 before that engine's next tick. No sockets, no sleeps; reproducible by seed.
 """
@@ -15,6 +16,7 @@ from dataclasses import dataclass, field
 
 from rmpf_link.config import Config
 from rmpf_link.config.sim import ChannelConfig
+from rmpf_link.guidance.team import publish_slot_s
 from sim.channel import Channel, DeliveryQueue
 from sim.lockstep import World
 
@@ -64,9 +66,11 @@ class TeamWorld:
             out = w.last_output
             if out is None or out.team_payload is None or not self.link_up or i in self.muted:
                 continue
+            wall = w.clock.wall()
+            t_send = t + max(0.0, publish_slot_s(wall, w.cfg.team.publish_rate_hz) - wall)
             for j in range(len(self.members)):
                 if j != i:
-                    self._queues[j].push(self._channels[(i, j)].transmit(t, out.team_payload))
+                    self._queues[j].push(self._channels[(i, j)].transmit(t_send, out.team_payload))
         self._record(t)
 
     def run_until(self, t_end_s: float) -> None:

@@ -27,7 +27,7 @@ class TeamConfig:
     spacing_m: tuple[float, ...] | None = None  # each member's offset along the path (gamma units; None: even on a closed path)
     gain_1_s: float = 0.5  # k_c of the consensus term (0: coordination off, each member follows alone)
     max_rate_m_s: float = 0.5  # |consensus term| bound; must stay below controller.gamma_dot_d_m_s
-    publish_rate_hz: float = 5.0  # the most a member publishes (every 1 / rate s while its gamma departs from its last report)
+    publish_rate_hz: float = 5.0  # the most a member publishes: one message in each 1 / rate slot of UNIX time, sent at its instant
     event_threshold_m: float = 0.25  # publish when gamma departs this far (arc) from what the others predict; 0: every 1 / publish_rate_hz
     heartbeat_s: float = 2.0  # and at least this often (a member that sent nothing for neighbour_timeout_s drops out)
     neighbour_timeout_s: float = 5.0  # a neighbour's report older than this drops out

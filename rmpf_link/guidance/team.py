@@ -37,7 +37,8 @@ from rmpf_link.control.coordination import Coordination, Neighbour, coordinate, 
 from rmpf_link.control.factory import path_from_config
 from rmpf_link.model.poses import TargetState
 
-PUBLISH_SLACK_S = 1e-3  # a tick this close to the publish time publishes (ticks jitter by microseconds)
+PUBLISH_SLACK_S = 1e-3  # a tick this close to the heartbeat's time publishes (ticks jitter by microseconds)
+SLOT_TOLERANCE = 1e-4  # of a slot (20 us at 5 Hz): a time this close after a slot's instant leaves in that slot
 RATE_FILTER_S = 1.0  # the time constant of the gamma_dot a member sends (its neighbours' predictor)
 LOSS_WINDOW_S = 10.0  # the time constant of the team-link loss a member measures (seq gaps)
 MISS_PROBABILITY = 1e-4  # the heartbeat keeps P(a loss burst outlasts neighbour_timeout_s), per message, below this
@@ -134,6 +135,21 @@ def heartbeat_interval_s(cfg: TeamConfig, burst_start: float, burst_continue: fl
     return max(lo, min(hi, h))
 
 
+def publish_slot(t_unix_s: float, publish_rate_hz: float) -> int:
+    """The slot a message made at ``t_unix_s`` leaves in (docs/team.md, "When a member publishes"):
+    k, with k / ``publish_rate_hz`` the first instant of that grid of UNIX time at or after it.
+
+    Every member sends on the same grid of its (synchronised) clock, so the team's messages
+    reach each member together, in one wake-up of its receiving side rather than one each.
+    """
+    return math.ceil(t_unix_s * publish_rate_hz - SLOT_TOLERANCE)
+
+
+def publish_slot_s(t_unix_s: float, publish_rate_hz: float) -> float:
+    """The UNIX time of :func:`publish_slot`: when the link sends a message made at ``t_unix_s``."""
+    return publish_slot(t_unix_s, publish_rate_hz) / publish_rate_hz
+
+
 class TeamMember:
     """This daemon's side of the team (module docstring): pure, times passed in."""
 
@@ -148,7 +164,7 @@ class TeamMember:
         self.stats = TeamStats()
         self._held: dict[int, _Held] = {}
         self._seq = 0
-        self._next_allowed_s = -math.inf  # the next time the publish rate allows a message
+        self._last_slot: int | None = None  # the slot of the last message: one message a slot
         self._sent: tuple[float, float, float] | None = None  # the last message's (time, gamma, rate)
         self._rate = 0.0
         self._rate_t_s: float | None = None
@@ -270,14 +286,17 @@ class TeamMember:
         Event-triggered (logic-based communication, Aguiar and Pascoal 2007): the neighbours
         predict gamma_j(t) = gamma_sent + rate_sent (t - t_sent) from the last message; a member
         publishes when its gamma departs from that prediction by ``team.event_threshold_m`` (at
-        most every 1 / ``team.publish_rate_hz``) or a heartbeat after its last message
-        (``team.heartbeat_s``, shorter on a lossy link: :func:`heartbeat_interval_s`).
+        most one message in each slot of the 1 / ``team.publish_rate_hz`` grid, :func:`publish_slot`,
+        which the link sends it in) or a heartbeat after its last message (``team.heartbeat_s``,
+        shorter on a lossy link: :func:`heartbeat_interval_s`).
         The rate it sends is gamma_dot low-passed over ``RATE_FILTER_S`` (gamma_dot itself
         carries the tracking term g_err, noisy with the target estimate).
         """
         rate = self._smoothed_rate(now_s, gamma_dot)
         c = self.cfg
-        if now_s < self._next_allowed_s - PUBLISH_SLACK_S:
+        t_unix_s = now_s + wall_minus_mono_s
+        slot = publish_slot(t_unix_s, c.publish_rate_hz)
+        if self._last_slot is not None and slot <= self._last_slot:
             return None
         sent = self._sent
         heartbeat = self.heartbeat_s(now_s)
@@ -286,12 +305,11 @@ class TeamMember:
             if abs(wrap(gamma - predicted, self.period)) < c.event_threshold_m:
                 return None
             self.stats.published_events += 1
-        nxt = self._next_allowed_s + 1.0 / c.publish_rate_hz
-        self._next_allowed_s = nxt if nxt > now_s else now_s + 1.0 / c.publish_rate_hz  # no catch-up bursts
+        self._last_slot = slot
         self._sent = (now_s, gamma, rate)
         spacing = abs(self.last.spacing_error_m) if self.last is not None else 0.0
         p = (float(pos_target_m[0]), float(pos_target_m[1]), float(pos_target_m[2]) if len(pos_target_m) > 2 else 0.0)
-        msg = TeamMessage(c.index, c.members, self._seq, now_s + wall_minus_mono_s, gamma, rate, p, e_norm_m, spacing, engaged)
+        msg = TeamMessage(c.index, c.members, self._seq, t_unix_s, gamma, rate, p, e_norm_m, spacing, engaged)
         self._seq = (self._seq + 1) & 0xFFFFFFFF
         self.stats.published += 1
         return team_wire.encode(msg, self.key)

@@ -14,27 +14,32 @@ In-process runs (tests, experiments) carry team messages without a link: the loc
 world (``sim/team_world.py``) hands them to each engine through a simulated lossy channel.
 
 Messages are published with congestion control DROP and ``express`` (a team report is
-perishable: the next one replaces it). With ``topology: all`` a member subscribes to the team's
-wildcard and receives N - 1 messages per publish period; with ``ring`` or ``explicit`` it
-subscribes to its neighbours' keys only, so Zenoh delivers (and the member pays for) nothing
-else. Zenoh's receive path costs about 60 us of CPU per message on the reference machine
-(docs/team.md, "Cost"). The sink gets ``(payload, arrival_monotonic_s)`` on
-Zenoh's receiving thread and must not block; the member's own messages are not delivered to it.
+perishable: the next one replaces it), each at the instant of its slot on the team's grid of
+UNIX time (:func:`~rmpf_link.guidance.team.publish_slot_s`, every 1 / ``team.publish_rate_hz``):
+a sender thread holds it until then, so the members' messages travel together and each member
+receives them in one wake-up of Zenoh's receiving side, which costs it a fraction of what
+messages arriving one by one do (docs/team.md, "Cost"). With ``topology: all`` a member
+subscribes to the team's wildcard and hears every other member; with ``ring`` or ``explicit``
+it subscribes to its neighbours' keys only, so Zenoh delivers (and the member pays for) nothing
+else. The sink gets ``(payload, arrival_monotonic_s)`` on Zenoh's receiving thread and must not
+block; the member's own messages are not delivered to it.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections import defaultdict
+from collections import defaultdict, deque
 from typing import Any, Callable
 
 from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.config.team import TeamConfig
 from rmpf_link.control.coordination import neighbours_of
+from rmpf_link.guidance.team import publish_slot_s
 from rmpf_link.links.base import Clock, LinkOpenError
 
 TeamSink = Callable[[bytes, float], None]
+QUEUE_MESSAGES = 8  # messages waiting for their slot (one a slot in use); beyond: dropped, counted
 
 
 def team_peer_config(locator: str, rendezvous: bool) -> dict[str, Any]:
@@ -52,13 +57,21 @@ def team_peer_config(locator: str, rendezvous: bool) -> dict[str, Any]:
 class ZenohTeamLink:
     """One member's Zenoh session on the team's key expressions (module docstring)."""
 
-    def __init__(self, cfg: TeamConfig, sink: TeamSink, clock: Clock = time.monotonic, retry_s: float = 0.5) -> None:
+    def __init__(
+        self,
+        cfg: TeamConfig,
+        sink: TeamSink,
+        clock: Clock = time.monotonic,
+        retry_s: float = 0.5,
+        wall_clock: Clock = time.time,
+    ) -> None:
         from rmpf_link.links import zenoh_config
 
         self._zc = zenoh_config
         self._cfg = cfg
         self._sink = sink
         self._clock = clock
+        self._wall = wall_clock
         self._retry_s = retry_s
         self._own_key = cfg.member_key(cfg.index)
         uri = parse_target_uri(cfg.uri)
@@ -74,10 +87,14 @@ class ZenohTeamLink:
         self._pub: Any = None
         self.counters: dict[str, Any] = defaultdict(int)
         self.counters["last_error"] = ""
+        self._outbox: deque[tuple[float, bytes]] = deque()  # (the slot's UNIX time, payload), in slot order
+        self._wake = threading.Condition()
+        self._sender = threading.Thread(target=self._send_in_slots, name="rmpf-team-send", daemon=True)
         self._retry_thread: threading.Thread | None = None
         if not self._try_open(raise_errors=uri.kind == "zenoh"):
             self._retry_thread = threading.Thread(target=self._retry, name="rmpf-team-zenoh-open", daemon=True)
             self._retry_thread.start()
+        self._sender.start()
 
     def _try_open(self, raise_errors: bool = False) -> bool:
         import zenoh
@@ -121,6 +138,40 @@ class ZenohTeamLink:
             self.counters["last_error"] = repr(exc)
 
     def publish(self, payload: bytes) -> None:
+        """Queue ``payload`` for its slot (never blocks); dropped and counted while the session is not open."""
+        if self._pub is None:
+            self.counters["dropped_not_open"] += 1
+            return
+        due = publish_slot_s(self._wall(), self._cfg.publish_rate_hz)
+        with self._wake:
+            if len(self._outbox) >= QUEUE_MESSAGES:
+                self.counters["dropped_queue_full"] += 1
+                return
+            self._outbox.append((due, payload))
+            self._wake.notify()
+
+    def _send_in_slots(self) -> None:
+        """The sender thread: each queued message at its slot's instant (never more than one slot's wait,
+        should the wall clock step back)."""
+        slot_s = 1.0 / self._cfg.publish_rate_hz
+        while True:
+            with self._wake:
+                while not self._outbox and not self._stop.is_set():
+                    self._wake.wait()
+                if self._stop.is_set():
+                    return
+                due = self._outbox[0][0]
+                wait_s = min(due - self._wall(), slot_s)
+                if wait_s > 0.0:
+                    self._wake.wait(wait_s)
+                    continue  # a stop, or the time: look again
+                batch = []
+                while self._outbox and self._outbox[0][0] <= due:
+                    batch.append(self._outbox.popleft()[1])
+            for payload in batch:
+                self._put(payload)
+
+    def _put(self, payload: bytes) -> None:
         with self._lock:
             pub = self._pub
             if pub is None:
@@ -140,6 +191,9 @@ class ZenohTeamLink:
 
     def close(self) -> None:
         self._stop.set()
+        with self._wake:
+            self._wake.notify_all()
+        self._sender.join(timeout=2.0)
         if self._retry_thread is not None:
             self._retry_thread.join(timeout=2.0)
         with self._lock:
@@ -148,6 +202,8 @@ class ZenohTeamLink:
             session.close()
 
 
-def open_team_link(cfg: TeamConfig, sink: TeamSink, clock: Clock = time.monotonic) -> ZenohTeamLink:
-    """The team link ``cfg.uri`` names (Zenoh peer or client)."""
-    return ZenohTeamLink(cfg, sink, clock)
+def open_team_link(
+    cfg: TeamConfig, sink: TeamSink, clock: Clock = time.monotonic, wall_clock: Clock = time.time
+) -> ZenohTeamLink:
+    """The team link ``cfg.uri`` names (Zenoh peer or client); ``wall_clock`` times the slots."""
+    return ZenohTeamLink(cfg, sink, clock, wall_clock=wall_clock)

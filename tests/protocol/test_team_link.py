@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import threading
+import time
+from collections.abc import Iterator
 
 import pytest
 
 from rmpf_link.codec import team_wire
 from rmpf_link.config import config_from_dict
+from rmpf_link.guidance.team import publish_slot_s
 from rmpf_link.links.team import open_team_link
 from rmpf_link.links.zenoh_config import open_router
 from tests.helpers.procs import free_port, wait_for
@@ -21,11 +25,17 @@ def team_cfg(i: int, n: int, uri: str):
 class Inbox:
     def __init__(self) -> None:
         self.got: list[bytes] = []
+        self.wall_s: list[float] = []  # the UNIX time each arrived
         self.lock = threading.Lock()
 
     def __call__(self, payload: bytes, arrival_s: float) -> None:
         with self.lock:
             self.got.append(payload)
+            self.wall_s.append(time.time())
+
+    def arrivals_made_at(self, t_unix_s: float) -> list[float]:
+        with self.lock:
+            return [w for p, w in zip(self.got, self.wall_s) if team_wire.decode(p).t_unix_s == t_unix_s]
 
     def senders(self) -> set[int]:
         with self.lock:
@@ -66,18 +76,36 @@ def test_peers_on_one_host_mesh_through_the_rendezvous_and_keep_talking_without_
             link.close()
 
 
-def test_members_as_clients_of_a_router():
-    n = 3
+@contextlib.contextmanager
+def clients_of_a_router(n: int) -> Iterator[tuple[list, list[Inbox]]]:
+    """n members as clients of a router on a port picked now, each subscribed (an exchange done)."""
     locator = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
     router = open_router(locator)
     inboxes = [Inbox() for _ in range(n)]
     links = [open_team_link(team_cfg(i, n, f"zenoh+client://{locator}"), inboxes[i]) for i in range(n)]
     try:
         exchange(links, inboxes, n)
+        yield links, inboxes
     finally:
         for link in links:
             link.close()
         router.close()
+
+
+def test_members_as_clients_of_a_router():
+    with clients_of_a_router(3) as (links, _):
+        assert all(link.stats()["connected"] for link in links)
+
+
+def test_messages_leave_together_at_their_slot_on_the_teams_grid():
+    n = 2
+    with clients_of_a_router(n) as (links, inboxes):
+        made = time.time()
+        for seq in range(3):  # three messages queued in one slot (a daemon makes one a slot; the link sends any)
+            links[1].publish(team_wire.encode(team_wire.TeamMessage(1, n, seq, made, 0.0, 1.0, (0.0, 0.0, 0.0), 0.0, 0.0, True)))
+        assert wait_for(lambda: len(inboxes[0].arrivals_made_at(made)) == 3, 10.0)
+        slot = publish_slot_s(made, team_cfg(1, n, "zenoh://tcp/127.0.0.1:1").publish_rate_hz)  # 5 Hz: the next 0.2 s
+        assert min(inboxes[0].arrivals_made_at(made)) >= slot - 1e-3  # none before its slot's instant
 
 
 def test_a_client_member_waits_for_its_router():

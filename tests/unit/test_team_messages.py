@@ -14,7 +14,15 @@ from rmpf_link.codec import team_wire
 from rmpf_link.codec.team_wire import TeamMessage
 from rmpf_link.codec.wire import BadFlags, BadMagic, BadTag, BadVersion, DecodeError, NonFinite, OutOfRange, TrailingBytes, Truncated
 from rmpf_link.config import config_from_dict
-from rmpf_link.guidance.team import MISS_PROBABILITY, RATE_FILTER_S, TeamMember, heartbeat_interval_s, target_frame_position_m
+from rmpf_link.guidance.team import (
+    MISS_PROBABILITY,
+    RATE_FILTER_S,
+    TeamMember,
+    heartbeat_interval_s,
+    publish_slot,
+    publish_slot_s,
+    target_frame_position_m,
+)
 from rmpf_link.model.poses import TargetState
 
 KEY = bytes(range(32))
@@ -158,11 +166,23 @@ def test_a_member_whose_gamma_goes_as_predicted_sends_only_heartbeats_and_a_depa
     assert team_wire.decode(sent[60]).gamma_dot == pytest.approx(0.8)
     assert m.outgoing(6.1, WALL, 3.0 + 0.8 * 6.1 + 0.2, 0.8, (0.0, 0.0), 0.1, True) is None  # 0.2 m off: under the threshold
     assert m.outgoing(6.2, WALL, 3.0 + 0.8 * 6.2 + 0.3, 0.8, (0.0, 0.0), 0.1, True) is not None  # 0.3 m off: now
-    assert m.outgoing(6.3, WALL, 3.0 + 0.8 * 6.3 + 1.0, 0.8, (0.0, 0.0), 0.1, True) is None  # the 5 Hz bound
-    assert m.outgoing(6.4, WALL, 3.0 + 0.8 * 6.4 + 1.0, 0.8, (0.0, 0.0), 0.1, True) is not None
+    assert m.outgoing(6.25, WALL, 3.0 + 0.8 * 6.25 + 1.0, 0.8, (0.0, 0.0), 0.1, True) is not None  # the next slot (6.4)
+    assert m.outgoing(6.35, WALL, 3.0 + 0.8 * 6.35 + 1.5, 0.8, (0.0, 0.0), 0.1, True) is None  # 0.5 m off, but slot 6.4 is taken: 5 Hz at most
+    assert m.outgoing(6.45, WALL, 3.0 + 0.8 * 6.45 + 1.5, 0.8, (0.0, 0.0), 0.1, True) is not None  # in slot 6.6
     assert m.summary()["messages"] == {
-        "published": 6, "published_events": 2, "received": 0, "accepted": 0, "lost": 0, "rejected": {}
+        "published": 7, "published_events": 3, "received": 0, "accepted": 0, "lost": 0, "rejected": {}
     }  # fmt: skip
+
+
+def test_messages_leave_on_the_teams_grid_of_unix_time_one_a_slot():
+    assert publish_slot_s(1.8e9 + 0.2, 5.0) == pytest.approx(1.8e9 + 0.2)  # on a slot's instant: that slot
+    assert publish_slot_s(1.8e9 + 0.21, 5.0) == pytest.approx(1.8e9 + 0.4)
+    assert publish_slot_s(1.8e9 + 0.39999, 5.0) == pytest.approx(1.8e9 + 0.4)
+    assert publish_slot(1.8e9 + 0.2 + 1e-6, 5.0) == publish_slot(1.8e9 + 0.2, 5.0)  # within the tolerance (20 us)
+    m = member(event_threshold_m=0.0)  # 5 Hz: every slot of 0.2 s, whatever the tick's phase on the grid
+    ticks = [0.03 + k / 10 for k in range(30)]  # a daemon whose ticks fall 30 ms past the grid's instants
+    slots = [publish_slot(t + WALL, 5.0) for t in ticks if m.outgoing(t, WALL, 0.0, 1.0, (0.0, 0.0), 0.0, True)]
+    assert slots == list(range(slots[0], slots[0] + 15))
 
 
 def test_the_rate_sent_is_gamma_dot_low_passed():
