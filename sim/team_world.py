@@ -4,9 +4,9 @@ Each member is a :class:`~sim.lockstep.World` (its own SITL vehicle and daemon e
 target trajectory and samples: every member hears the same target publisher). The worlds are
 stepped together tick by tick; after each tick every member's team message (if one was due) is
 offered, at its slot's instant as the Zenoh team link sends it
-(:func:`~rmpf_link.guidance.team.publish_slot_s`), to a :class:`~sim.channel.Channel` per receiver (loss, bursts, delay, duplicates,
-reordering of the existing channel model) and handed to the receiving engine when it is due,
-before that engine's next tick. No sockets, no sleeps; reproducible by seed.
+(:func:`~rmpf_link.guidance.team.publish_slot_s`), to a :class:`~sim.channel.Channel` per
+receiver (loss, bursts, delay, duplicates, reordering of the existing channel model) and handed
+to the receiving engine when it is due, before that engine's next tick. No sockets, no sleeps; reproducible by seed.
 """
 
 from __future__ import annotations

@@ -87,7 +87,7 @@ class ZenohTeamLink:
         self._pub: Any = None
         self.counters: dict[str, Any] = defaultdict(int)
         self.counters["last_error"] = ""
-        self._outbox: deque[tuple[float, bytes]] = deque()  # (the slot's UNIX time, payload), in slot order
+        self._outbox: deque[tuple[float, bytes]] = deque()  # (its slot's instant, monotonic; payload), in order
         self._wake = threading.Condition()
         self._sender = threading.Thread(target=self._send_in_slots, name="rmpf-team-send", daemon=True)
         self._retry_thread: threading.Thread | None = None
@@ -142,7 +142,9 @@ class ZenohTeamLink:
         if self._pub is None:
             self.counters["dropped_not_open"] += 1
             return
-        due = publish_slot_s(self._wall(), self._cfg.publish_rate_hz)
+        wall = self._wall()
+        wait_s = min(max(0.0, publish_slot_s(wall, self._cfg.publish_rate_hz) - wall), 1.0 / self._cfg.publish_rate_hz)
+        due = self._clock() + wait_s  # on the monotonic clock: a step of the wall clock moves no message
         with self._wake:
             if len(self._outbox) >= QUEUE_MESSAGES:
                 self.counters["dropped_queue_full"] += 1
@@ -151,22 +153,20 @@ class ZenohTeamLink:
             self._wake.notify()
 
     def _send_in_slots(self) -> None:
-        """The sender thread: each queued message at its slot's instant (never more than one slot's wait,
-        should the wall clock step back)."""
-        slot_s = 1.0 / self._cfg.publish_rate_hz
+        """The sender thread: each queued message at its slot's instant, with those due with it."""
         while True:
             with self._wake:
                 while not self._outbox and not self._stop.is_set():
                     self._wake.wait()
                 if self._stop.is_set():
                     return
-                due = self._outbox[0][0]
-                wait_s = min(due - self._wall(), slot_s)
+                wait_s = self._outbox[0][0] - self._clock()
                 if wait_s > 0.0:
                     self._wake.wait(wait_s)
                     continue  # a stop, or the time: look again
+                now = self._clock()
                 batch = []
-                while self._outbox and self._outbox[0][0] <= due:
+                while self._outbox and self._outbox[0][0] <= now:
                     batch.append(self._outbox.popleft()[1])
             for payload in batch:
                 self._put(payload)
