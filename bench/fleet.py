@@ -2,7 +2,9 @@
 
 Run twice: each follower alone on its own phase of the circle, then the same N as one team
 (docs/team.md) on one path, coordinating through the same router: ``team_20_*`` (the members'
-own spacing errors e_i from their flight logs, CPU per daemon, team-link bytes per member).
+own spacing errors e_i from their flight logs, CPU per daemon, team-link bytes per member; in
+the detail, the least distance between any two vehicles over the window, from the positions in
+the flight logs).
 
 Processes on loopback, ports picked at run time: ``rmpf-link router --listen`` (Zenoh router),
 ``rmpf-sim target`` as a Zenoh client
@@ -144,6 +146,7 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
     spacing: list[float] = []
     link_rates: list[float] = []
     received_rates: list[float] = []
+    tracks: list[tuple[np.ndarray, np.ndarray]] = []  # per daemon: tick times, vehicle positions (window)
     for log in logs:
         summ = log.parent / "summary.json"
         if summ.exists():
@@ -156,6 +159,10 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
         ticks = tick_records(log)
         spacing += [r["team"]["spacing_error_m"] for r in ticks
                     if t_from <= r["t"] <= t_to and isinstance(r.get("team"), dict) and not r["team"].get("alone", True)]  # fmt: skip
+        track = [(r["t"], r["vehicle"]["pos_ned_m"][:2]) for r in ticks
+                 if t_from <= r["t"] <= t_to and isinstance(r.get("vehicle"), dict)]  # fmt: skip
+        if track:
+            tracks.append((np.array([t for t, _ in track]), np.array([p for _, p in track], dtype=float)))
         per_daemon.append(period_errors(ticks, 10.0, t_from, t_to))
         t = np.array([r["t"] for r in ticks if r.get("state") == "ENGAGED" and t_from <= r["t"] <= t_to])
         if t.size > 1:
@@ -186,6 +193,7 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
                 "team_spacing_samples": len(spacing),
                 "team_link_bytes_per_s_per_member": round(float(np.mean(link_rates)), 1) if link_rates else float("nan"),
                 "team_messages_received_per_s_per_member": round(float(np.mean(received_rates)), 1) if received_rates else float("nan"),
+                "team_min_distance_m": min_distance_m(tracks, t_from, t_to),
                 "team_min_separation_m": TEAM_MIN_SEPARATION_M,
                 "team_topology": TEAM_TOPOLOGY,
             }
@@ -193,6 +201,18 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
             else {}
         ),
     }
+
+
+def min_distance_m(tracks: list[tuple[np.ndarray, np.ndarray]], t_from: float, t_to: float) -> float:
+    """The least horizontal distance between any two vehicles over the window, from the positions
+    their autopilots reported (the flight logs), each track interpolated onto a common 10 Hz grid."""
+    if len(tracks) < 2:
+        return float("nan")
+    grid = np.arange(t_from, t_to, 0.1)
+    pos = np.stack([np.column_stack([np.interp(grid, t, p[:, 0]), np.interp(grid, t, p[:, 1])]) for t, p in tracks], axis=1)
+    d = np.linalg.norm(pos[:, :, None, :] - pos[:, None, :, :], axis=-1)  # grid x n x n
+    d[:, np.arange(len(tracks)), np.arange(len(tracks))] = np.inf
+    return round(float(d.min()), 3)
 
 
 def run(quick: bool) -> Figures:
