@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
 
 from bench.__main__ import FLOOR_KEYS, FLOORS, GOALS, REQUIRED_KEYS
 
@@ -55,3 +57,13 @@ def test_quick_bench_writes_every_required_number(tmp_path):
 
 def _assert_number(key: str, v: object) -> None:
     assert isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v), (key, v)
+
+
+def test_the_team_windows_least_distance_is_read_from_the_tracks_at_common_times():
+    from bench.fleet import min_distance_m
+
+    t = np.linspace(0.0, 10.0, 101)
+    a = (t, np.column_stack([t, np.zeros_like(t)]))  # north at 1 m/s
+    b = (t + 0.05, np.column_stack([10.0 - t, np.full_like(t, 3.0)]))  # ticks 50 ms later, south, 3 m east
+    assert min_distance_m([a, b], 0.0, 10.0) == pytest.approx(3.0, abs=1e-3)  # they pass abeam at t = 5.025 s
+    assert math.isnan(min_distance_m([a], 0.0, 10.0))
