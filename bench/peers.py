@@ -8,7 +8,7 @@
 * ``team-publish --connect LOCATOR --index I --rate HZ --slot-hz S``: Zenoh client publishing
   80-byte payloads on ``bench/team/I`` at a mean of HZ a second, at random times (``--slot-hz 0``)
   or, as team members do, at the instants of the grid of UNIX time of S slots a second (each slot
-  taken with probability HZ / S) (:func:`~rmpf_link.guidance.team.publish_slot_s`);
+  taken with probability HZ / S) (:func:`~rmpf_link.guidance.team.slot_wait_s`);
 * ``team-listen --connect LOCATOR``: Zenoh client subscribed to ``bench/team/*`` that does nothing
   with what it gets (with the daemon's handler), the process whose CPU ``bench.team_slots`` reads;
 
@@ -28,7 +28,7 @@ import time
 import zenoh
 
 from rmpf_link.codec.wire import TargetSample, encode_sample
-from rmpf_link.guidance.team import publish_slot_s
+from rmpf_link.guidance.team import slot_wait_s
 from rmpf_link.links import zenoh_config
 from rmpf_link.links.base import DEFAULT_KEY_EXPR
 from sim.trajectories.closed_form import ExactLoiter
@@ -94,7 +94,7 @@ def team_publish(locator: str, index: int, rate_hz: float, slot_hz: float) -> in
     print(f"READY team-publish={index}", flush=True)
     while True:
         if slot_hz > 0.0:  # the next slot's instant; taken with probability rate / slot rate
-            wait_s, go = publish_slot_s(time.time() + 1e-3, slot_hz) - time.time(), rnd.random() < rate_hz / slot_hz
+            wait_s, go = 1e-3 + slot_wait_s(time.time() + 1e-3, slot_hz), rnd.random() < rate_hz / slot_hz
         else:
             wait_s, go = rnd.expovariate(rate_hz), True
         if stop.wait(max(0.0, wait_s)):

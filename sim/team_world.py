@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from rmpf_link.config import Config
 from rmpf_link.config.sim import ChannelConfig
-from rmpf_link.guidance.team import publish_slot_s
+from rmpf_link.guidance.team import slot_wait_s
 from sim.channel import Channel, DeliveryQueue
 from sim.lockstep import World
 
@@ -66,8 +66,7 @@ class TeamWorld:
             out = w.last_output
             if out is None or out.team_payload is None or not self.link_up or i in self.muted:
                 continue
-            wall = w.clock.wall()
-            t_send = t + max(0.0, publish_slot_s(wall, w.cfg.team.publish_rate_hz) - wall)
+            t_send = t + slot_wait_s(w.clock.wall(), w.cfg.team.publish_rate_hz)
             for j in range(len(self.members)):
                 if j != i:
                     self._queues[j].push(self._channels[(i, j)].transmit(t_send, out.team_payload))

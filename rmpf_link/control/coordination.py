@@ -106,5 +106,6 @@ def coordinate(
 
 
 def horizontal_distance_m(a: tuple[float, ...], b: tuple[float, ...]) -> float:
-    """||a - b|| over north and east."""
+    """||a - b|| over the first two axes: north and east, or forward and right in the target frame
+    (level: the target's rotation is about the vertical), as team messages carry positions."""
     return math.hypot(a[0] - b[0], a[1] - b[1])

@@ -150,6 +150,11 @@ def publish_slot_s(t_unix_s: float, publish_rate_hz: float) -> float:
     return publish_slot(t_unix_s, publish_rate_hz) / publish_rate_hz
 
 
+def slot_wait_s(t_unix_s: float, publish_rate_hz: float) -> float:
+    """How long a message made at ``t_unix_s`` waits for its slot's instant: in [0, 1 / ``publish_rate_hz``]."""
+    return min(max(0.0, publish_slot_s(t_unix_s, publish_rate_hz) - t_unix_s), 1.0 / publish_rate_hz)
+
+
 class TeamMember:
     """This daemon's side of the team (module docstring): pure, times passed in."""
 
@@ -208,11 +213,9 @@ class TeamMember:
             if m.t_unix_s <= held.msg.t_unix_s:
                 return "out_of_order"
             gap = (m.seq - held.msg.seq) & 0xFFFFFFFF
-            if 1 < gap < 0x80000000:  # a restarted sender (seq from 0 again) counts no loss
-                self.stats.lost += gap - 1
-                self._loss.add(arrival_s, gap - 1)
-            else:
-                self._loss.add(arrival_s, 0)
+            lost = gap - 1 if 1 < gap < 0x80000000 else 0  # a restarted sender (seq from 0 again) counts no loss
+            self.stats.lost += lost
+            self._loss.add(arrival_s, lost)
         self._held[m.index] = _Held(m, t_mono)
         self.stats.seen.add(m.index)
         return None

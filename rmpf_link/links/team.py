@@ -35,7 +35,7 @@ from typing import Any, Callable
 from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.config.team import TeamConfig
 from rmpf_link.control.coordination import neighbours_of
-from rmpf_link.guidance.team import publish_slot_s
+from rmpf_link.guidance.team import slot_wait_s
 from rmpf_link.links.base import Clock, LinkOpenError
 
 TeamSink = Callable[[bytes, float], None]
@@ -142,9 +142,7 @@ class ZenohTeamLink:
         if self._pub is None:
             self.counters["dropped_not_open"] += 1
             return
-        wall = self._wall()
-        wait_s = min(max(0.0, publish_slot_s(wall, self._cfg.publish_rate_hz) - wall), 1.0 / self._cfg.publish_rate_hz)
-        due = self._clock() + wait_s  # on the monotonic clock: a step of the wall clock moves no message
+        due = self._clock() + slot_wait_s(self._wall(), self._cfg.publish_rate_hz)  # monotonic: a wall-clock step moves nothing
         with self._wake:
             if len(self._outbox) >= QUEUE_MESSAGES:
                 self.counters["dropped_queue_full"] += 1

@@ -21,6 +21,7 @@ from rmpf_link.guidance.team import (
     heartbeat_interval_s,
     publish_slot,
     publish_slot_s,
+    slot_wait_s,
     target_frame_position_m,
 )
 from rmpf_link.model.poses import TargetState
@@ -179,6 +180,7 @@ def test_messages_leave_on_the_teams_grid_of_unix_time_one_a_slot():
     assert publish_slot_s(1.8e9 + 0.21, 5.0) == pytest.approx(1.8e9 + 0.4)
     assert publish_slot_s(1.8e9 + 0.39999, 5.0) == pytest.approx(1.8e9 + 0.4)
     assert publish_slot(1.8e9 + 0.2 + 1e-6, 5.0) == publish_slot(1.8e9 + 0.2, 5.0)  # within the tolerance (20 us)
+    assert slot_wait_s(1.8e9 + 0.25, 5.0) == pytest.approx(0.15, abs=1e-6) and slot_wait_s(1.8e9 + 0.2, 5.0) == 0.0
     m = member(event_threshold_m=0.0)  # 5 Hz: every slot of 0.2 s, whatever the tick's phase on the grid
     ticks = [0.03 + k / 10 for k in range(30)]  # a daemon whose ticks fall 30 ms past the grid's instants
     slots = [publish_slot(t + WALL, 5.0) for t in ticks if m.outgoing(t, WALL, 0.0, 1.0, (0.0, 0.0), 0.0, True)]
