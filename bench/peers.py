@@ -9,8 +9,11 @@
   80-byte payloads on ``bench/team/I`` at a mean of HZ a second, at random times (``--slot-hz 0``)
   or, as team members do, at the instants of the grid of UNIX time of S slots a second (each slot
   taken with probability HZ / S) (:func:`~rmpf_link.guidance.team.slot_wait_s`);
-* ``team-listen --connect LOCATOR``: Zenoh client subscribed to ``bench/team/*`` that does nothing
-  with what it gets (with the daemon's handler), the process whose CPU ``bench.team_slots`` reads;
+* ``team-listen --connect LOCATOR [--handler ring|callback]``: Zenoh client subscribed to
+  ``bench/team/*`` that does nothing with what it gets, the process whose CPU ``bench.team_slots``
+  reads: ``ring`` (the daemon's) takes the samples from a ``RingChannel`` of
+  :data:`~rmpf_link.links.team.RECEIVE_CAPACITY` ten times a second, as the daemon's loop does at
+  its ticks; ``callback`` gets each in a Python callback on Zenoh's receiving thread;
 
 All run until SIGTERM/SIGINT and exit 0.
 """
@@ -31,6 +34,7 @@ from rmpf_link.codec.wire import TargetSample, encode_sample
 from rmpf_link.guidance.team import slot_wait_s
 from rmpf_link.links import zenoh_config
 from rmpf_link.links.base import DEFAULT_KEY_EXPR
+from rmpf_link.links.team import RECEIVE_CAPACITY
 from sim.trajectories.closed_form import ExactLoiter
 
 PING_KEY, PONG_KEY = "bench/ping", "bench/pong"
@@ -105,13 +109,19 @@ def team_publish(locator: str, index: int, rate_hz: float, slot_hz: float) -> in
     return 0
 
 
-def team_listen(locator: str) -> int:
+def team_listen(locator: str, handler: str) -> int:
     stop = _stop_event()
     session = zenoh_config.open_session(zenoh_config.client_connect(locator))
-    sub = session.declare_subscriber(f"{TEAM_KEY}/*", zenoh_config.direct_callback(lambda sample: None))
+    key = f"{TEAM_KEY}/*"
+    if handler == "callback":
+        sub = session.declare_subscriber(key, zenoh_config.direct_callback(lambda sample: sample.payload.to_bytes()))
+    else:
+        sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(RECEIVE_CAPACITY))
     print("READY team-listen", flush=True)
-    while not stop.wait(0.5):
-        pass
+    while not stop.wait(0.1):  # the daemon's 10 Hz ticks
+        if handler == "ring":
+            while (sample := sub.try_recv()) is not None:
+                sample.payload.to_bytes()
     sub.undeclare()
     session.close()
     return 0
@@ -126,12 +136,13 @@ def main() -> int:
     p.add_argument("--stamps", default="stamps.json", help="publish: where to write {seq: t_monotonic_s}")
     p.add_argument("--index", type=int, default=0, help="team-publish: the key's member index")
     p.add_argument("--slot-hz", type=float, default=0.0, help="team-publish: slots a second (0: random times)")
+    p.add_argument("--handler", choices=["ring", "callback"], default="ring", help="team-listen: how samples are taken")
     a = p.parse_args()
     if a.kind.startswith("team-"):
         if not a.connect:
             p.error(f"{a.kind} needs --connect")
         if a.kind == "team-listen":
-            return team_listen(a.connect)
+            return team_listen(a.connect, a.handler)
         if not (a.rate > 0 and math.isfinite(a.rate)) or not (a.slot_hz == 0 or a.slot_hz >= a.rate):
             p.error("--rate must be > 0 and --slot-hz 0 or at least --rate")
         return team_publish(a.connect, a.index, a.rate, a.slot_hz)

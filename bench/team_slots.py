@@ -4,12 +4,14 @@ Why team messages leave in slots (docs/team.md, "When a member publishes" and "C
 loopback, ``rmpf-link router``, 19 publishers (``python -m bench.peers team-publish``, one process
 each, as 19 neighbours) at the rate a member of a team of 20 publishes on a clean link
 (``RATE_HZ``, 12.4 messages a second heard), and ``LISTENERS`` listeners that do nothing with what
-they receive (``team-listen``, the daemon's Zenoh handler). For each arrival pattern, the
+they receive (``team-listen``). For each arrival pattern and way of taking the samples, the
 listeners' mean CPU from ``/proc`` over the window, less their idle CPU before any publisher
 started, divided by the messages heard: microseconds of CPU per message. Patterns: random times
 (``slot_hz`` 0, what each member's own event times give), the team's 5 Hz slots (the default
-``team.publish_rate_hz``) and 1 s slots (for scale). Not part of ``python -m bench``'s families
-(about 4 minutes); prints JSON. CPU ticks are 10 ms, hence several listeners and long windows.
+``team.publish_rate_hz``) and 1 s slots (for scale), each with the daemon's handler (``ring``: a
+Zenoh ring channel taken at 10 Hz ticks) and a Python callback on Zenoh's receiving thread
+(``callback``, the daemon's before). Not part of ``python -m bench``'s families (about 9
+minutes); prints JSON. CPU ticks are 10 ms, hence several listeners and long windows.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from bench.common import PYTHON, Child, cli, cpu_seconds, free_port, stop_all
 PUBLISHERS = 19
 RATE_HZ = 0.65  # messages a second per member: a team of 20 on a clean link (bench fleet's team)
 LISTENERS = 4
-SLOT_HZ = (0.0, 5.0, 1.0)
+PATTERNS = tuple((slot_hz, handler) for handler in ("ring", "callback") for slot_hz in (0.0, 5.0, 1.0))
 
 
 def _cpu_pct(pids: list[int], window_s: float) -> float:
@@ -36,14 +38,14 @@ def _cpu_pct(pids: list[int], window_s: float) -> float:
     return 100.0 * (c1 - c0) / (t1 - t0) / len(pids)
 
 
-def measure(work: Path, slot_hz: float, window_s: float) -> dict[str, Any]:
+def measure(work: Path, slot_hz: float, handler: str, window_s: float) -> dict[str, Any]:
     locator = f"tcp/127.0.0.1:{free_port()}"
     children: list[Child] = []
     try:
         router = Child("router", cli("rmpf-link", "router", "--listen", locator), work)
         children.append(router)
         router.wait_line("READY", 30.0)
-        listeners = [Child(f"listen{i}", [PYTHON, "-m", "bench.peers", "team-listen", "--connect", locator], work) for i in range(LISTENERS)]
+        listeners = [Child(f"listen{i}", [PYTHON, "-m", "bench.peers", "team-listen", "--connect", locator, "--handler", handler], work) for i in range(LISTENERS)]
         children += listeners
         for c in listeners:
             c.wait_line("READY", 30.0)
@@ -64,6 +66,7 @@ def measure(work: Path, slot_hz: float, window_s: float) -> dict[str, Any]:
     heard_per_s = PUBLISHERS * RATE_HZ
     return {
         "slot_hz": slot_hz,
+        "handler": handler,
         "messages_heard_per_s": round(heard_per_s, 2),
         "listener_idle_cpu_percent": round(idle, 3),
         "listener_cpu_percent": round(busy, 3),
@@ -78,7 +81,7 @@ def main() -> int:
     a = p.parse_args()
     with tempfile.TemporaryDirectory(prefix="bench-team-slots-") as d:
         out = {"publishers": PUBLISHERS, "rate_hz_each": RATE_HZ, "listeners": LISTENERS, "window_s": a.window,
-               "patterns": [measure(Path(d), s, a.window) for s in SLOT_HZ]}  # fmt: skip
+               "patterns": [measure(Path(d), s, h, a.window) for s, h in PATTERNS]}  # fmt: skip
     text = json.dumps(out, indent=2)
     print(text)
     if a.json:

@@ -145,7 +145,7 @@ def _serve(
         from rmpf_link.links.team import open_team_link
 
         try:
-            team = loop.team_link = open_team_link(cfg.team, loop.on_team_bytes, clock.monotonic, clock.wall)
+            team = loop.team_link = open_team_link(cfg.team, clock.monotonic, clock.wall)
         except (OSError, ValueError) as exc:
             target.close()
             mav_link.close()

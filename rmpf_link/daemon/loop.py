@@ -44,9 +44,11 @@ class LogSink(Protocol):
 
 
 class TeamLink(Protocol):
-    """Where this member's team messages go (rmpf_link.links.team); must not block."""
+    """Where this member's team messages go and the neighbours' come from (rmpf_link.links.team); never blocks."""
 
     def publish(self, payload: bytes) -> None: ...
+
+    def receive(self) -> list[bytes]: ...
 
 
 class TickViewer(Protocol):
@@ -114,14 +116,20 @@ class GuidanceLoop:
         with self._lock:
             self.engine.on_target_datum(d, d.arrival_s, offset)
 
-    def on_team_bytes(self, payload: bytes, arrival_s: float) -> None:
-        """The team link's sink (any thread): hold the report for the coordination, or count its rejection."""
-        offset = self.clock.wall() - self.clock.monotonic()
-        with self._lock:
-            self.engine.on_team_bytes(payload, arrival_s, offset)
-
     def pump(self) -> None:
-        """Absorb every MAVLink frame that has arrived, without blocking."""
+        """Absorb every team message and MAVLink frame that has arrived, without blocking.
+
+        Team messages are taken here, on the loop's thread, stamped with the time they are taken
+        (at most a tick after they came; the coordination uses them at the tick).
+        """
+        if self.team_link is not None:
+            payloads = self.team_link.receive()
+            if payloads:
+                now = self.clock.monotonic()
+                offset = self.clock.wall() - now
+                with self._lock:
+                    for payload in payloads:
+                        self.engine.on_team_bytes(payload, now, offset)
         received = self.mavlink.recv()
         if not received:
             return

@@ -21,8 +21,12 @@ receives them in one wake-up of Zenoh's receiving side, which costs it a fractio
 messages arriving one by one do (docs/team.md, "Cost"). With ``topology: all`` a member
 subscribes to the team's wildcard and hears every other member; with ``ring`` or ``explicit``
 it subscribes to its neighbours' keys only, so Zenoh delivers (and the member pays for) nothing
-else. The sink gets ``(payload, arrival_monotonic_s)`` on Zenoh's receiving thread and must not
-block; the member's own messages are not delivered to it.
+else. What arrives waits in a ring of ``RECEIVE_CAPACITY`` messages on Zenoh's side (the oldest
+dropped when it is full: the seq gaps count them as lost) until the daemon's loop takes it with
+:meth:`ZenohTeamLink.receive`, once a tick: Zenoh's receiving thread never runs Python for a team
+message, which costs about half of what a callback does (docs/team.md, "Cost"), and the
+coordination, which only uses the reports at the tick, sees the same ones. The member's own
+messages are not delivered to it.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import defaultdict, deque
-from typing import Any, Callable
+from typing import Any
 
 from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.config.team import TeamConfig
@@ -38,8 +42,8 @@ from rmpf_link.control.coordination import neighbours_of
 from rmpf_link.guidance.team import slot_wait_s
 from rmpf_link.links.base import Clock, LinkOpenError
 
-TeamSink = Callable[[bytes, float], None]
 QUEUE_MESSAGES = 8  # messages waiting for their slot (one a slot in use); beyond: dropped, counted
+RECEIVE_CAPACITY = 256  # messages held for receive(): 20 members' slots for over 2 s of a stalled loop
 
 
 def team_peer_config(locator: str, rendezvous: bool) -> dict[str, Any]:
@@ -60,7 +64,6 @@ class ZenohTeamLink:
     def __init__(
         self,
         cfg: TeamConfig,
-        sink: TeamSink,
         clock: Clock = time.monotonic,
         retry_s: float = 0.5,
         wall_clock: Clock = time.time,
@@ -69,7 +72,6 @@ class ZenohTeamLink:
 
         self._zc = zenoh_config
         self._cfg = cfg
-        self._sink = sink
         self._clock = clock
         self._wall = wall_clock
         self._retry_s = retry_s
@@ -85,6 +87,7 @@ class ZenohTeamLink:
         self._stop = threading.Event()
         self._session: Any = None
         self._pub: Any = None
+        self._subs: list[Any] = []
         self.counters: dict[str, Any] = defaultdict(int)
         self.counters["last_error"] = ""
         self._outbox: deque[tuple[float, bytes]] = deque()  # (its slot's instant, monotonic; payload), in order
@@ -108,13 +111,15 @@ class ZenohTeamLink:
             self.counters["last_error"] = str(exc)
             return False
         pub = session.declare_publisher(self._own_key, congestion_control=zenoh.CongestionControl.DROP, express=True)
-        for key in self._subscriptions():  # REMOTE: this session's own messages are not delivered back to it
-            session.declare_subscriber(key, self._zc.direct_callback(self._on_sample), allowed_origin=zenoh.Locality.REMOTE)
+        subs = [  # REMOTE: this session's own messages are not delivered back to it
+            session.declare_subscriber(key, zenoh.handlers.RingChannel(RECEIVE_CAPACITY), allowed_origin=zenoh.Locality.REMOTE)
+            for key in self._subscriptions()
+        ]
         with self._lock:
             if self._stop.is_set():
                 session.close()
                 return True
-            self._session, self._pub = session, pub
+            self._session, self._pub, self._subs = session, pub, subs
         return True
 
     def _subscriptions(self) -> list[str]:
@@ -129,13 +134,14 @@ class ZenohTeamLink:
             if self._try_open():
                 return
 
-    def _on_sample(self, sample: Any) -> None:
-        self.counters["received"] += 1
-        try:
-            self._sink(sample.payload.to_bytes(), self._clock())
-        except Exception as exc:  # a sink must never stop the link
-            self.counters["sink_errors"] += 1
-            self.counters["last_error"] = repr(exc)
+    def receive(self) -> list[bytes]:
+        """Every team message that arrived since the last call, oldest first (never blocks)."""
+        out = []
+        for sub in self._subs:
+            while (sample := sub.try_recv()) is not None:
+                out.append(sample.payload.to_bytes())
+        self.counters["received"] += len(out)
+        return out
 
     def publish(self, payload: bytes) -> None:
         """Queue ``payload`` for its slot (never blocks); dropped and counted while the session is not open."""
@@ -195,13 +201,11 @@ class ZenohTeamLink:
         if self._retry_thread is not None:
             self._retry_thread.join(timeout=2.0)
         with self._lock:
-            session, self._session, self._pub = self._session, None, None
+            session, self._session, self._pub, self._subs = self._session, None, None, []
         if session is not None:
             session.close()
 
 
-def open_team_link(
-    cfg: TeamConfig, sink: TeamSink, clock: Clock = time.monotonic, wall_clock: Clock = time.time
-) -> ZenohTeamLink:
+def open_team_link(cfg: TeamConfig, clock: Clock = time.monotonic, wall_clock: Clock = time.time) -> ZenohTeamLink:
     """The team link ``cfg.uri`` names (Zenoh peer or client); ``wall_clock`` times the slots."""
-    return ZenohTeamLink(cfg, sink, clock, wall_clock=wall_clock)
+    return ZenohTeamLink(cfg, clock, wall_clock=wall_clock)

@@ -7,6 +7,7 @@ import threading
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from rmpf_link.codec import team_wire
 from rmpf_link.codec.wire import TargetSample, encode_sample
 from rmpf_link.config import config_from_dict
 from rmpf_link.daemon.clock import SimClock
@@ -73,6 +74,31 @@ def test_mavlink_is_absorbed_at_the_drain_and_logged_raw():
     clock.advance(0.25)
     loop.pump()
     assert loop.engine.client.view.heartbeat_at_s == 0.25 and logged == [raw]
+
+
+def test_team_messages_are_taken_from_the_link_at_the_drain_on_the_loops_thread():
+    loop = GuidanceLoop(DaemonEngine(config_from_dict({"team": {"name": "t", "index": 0, "members": 3}})), loopback_pair()[0], SimClock())
+    loop.clock.advance(5.0)
+    sent = [team_wire.TeamMessage(j, 3, 0, loop.clock.wall() - 0.05, 1.0, 0.5, (0.0, 0.0, 0.0), 0.0, 0.0, True) for j in (1, 2)]
+
+    class Link:
+        inbox = [team_wire.encode(m) for m in sent] + [b"garbage"]
+        published: list[bytes] = []
+
+        def publish(self, payload: bytes) -> None:
+            self.published.append(payload)
+
+        def receive(self) -> list[bytes]:
+            out, self.inbox = self.inbox, []
+            return out
+
+    loop.team_link = Link()
+    loop.pump()
+    team = loop.engine.team
+    assert team is not None and team.stats.accepted == 2 and team.stats.rejected["malformed"] == 1
+    assert sorted(team.fresh(loop.clock.monotonic())) == [1, 2]
+    loop.pump()  # nothing new: nothing counted twice
+    assert team.stats.received == 3
 
 
 def test_a_target_datum_is_fused_on_the_thread_that_received_it_before_any_tick():

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import socket
-import threading
 import time
 from collections.abc import Iterator
 
@@ -23,23 +22,33 @@ def team_cfg(i: int, n: int, uri: str):
 
 
 class Inbox:
-    def __init__(self) -> None:
-        self.got: list[bytes] = []
-        self.wall_s: list[float] = []  # the UNIX time each arrived
-        self.lock = threading.Lock()
+    """What a member's link has received, taken from it (as the daemon's loop does) whenever asked."""
 
-    def __call__(self, payload: bytes, arrival_s: float) -> None:
-        with self.lock:
-            self.got.append(payload)
-            self.wall_s.append(time.time())
+    def __init__(self) -> None:
+        self.link = None
+        self.got: list[bytes] = []
+        self.wall_s: list[float] = []  # the UNIX time each was taken (the tests poll every few ms)
+
+    def take(self) -> None:
+        if self.link is not None:
+            for payload in self.link.receive():
+                self.got.append(payload)
+                self.wall_s.append(time.time())
 
     def arrivals_made_at(self, t_unix_s: float) -> list[float]:
-        with self.lock:
-            return [w for p, w in zip(self.got, self.wall_s) if team_wire.decode(p).t_unix_s == t_unix_s]
+        self.take()
+        return [w for p, w in zip(self.got, self.wall_s) if team_wire.decode(p).t_unix_s == t_unix_s]
 
     def senders(self) -> set[int]:
-        with self.lock:
-            return {team_wire.decode(p).index for p in self.got}
+        self.take()
+        return {team_wire.decode(p).index for p in self.got}
+
+
+def open_links(cfgs, inboxes: list[Inbox]) -> list:
+    links = [open_team_link(c) for c in cfgs]
+    for link, box in zip(links, inboxes):
+        box.link = link
+    return links
 
 
 def exchange(links, inboxes, n: int) -> None:
@@ -55,12 +64,13 @@ def test_peers_on_one_host_mesh_through_the_rendezvous_and_keep_talking_without_
     n = 3
     uri = f"zenoh://tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
     inboxes = [Inbox() for _ in range(n)]
-    links = [open_team_link(team_cfg(i, n, uri), inboxes[i]) for i in range(n)]
+    links = open_links([team_cfg(i, n, uri) for i in range(n)], inboxes)
     try:
         exchange(links, inboxes, n)
         assert all(team_wire.decode(p).index != i for i, box in enumerate(inboxes) for p in box.got)  # no own echo
         links[0].close()  # the rendezvous goes away: 1 and 2 are connected to each other
         for box in inboxes:
+            box.take()  # what member 0 sent before it closed
             box.got.clear()
         exchange_two = [links[1], links[2]]
 
@@ -82,7 +92,7 @@ def clients_of_a_router(n: int) -> Iterator[tuple[list, list[Inbox]]]:
     locator = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
     router = open_router(locator)
     inboxes = [Inbox() for _ in range(n)]
-    links = [open_team_link(team_cfg(i, n, f"zenoh+client://{locator}"), inboxes[i]) for i in range(n)]
+    links = open_links([team_cfg(i, n, f"zenoh+client://{locator}") for i in range(n)], inboxes)
     try:
         exchange(links, inboxes, n)
         yield links, inboxes
@@ -103,15 +113,14 @@ def test_messages_leave_together_at_their_slot_on_the_teams_grid():
         made = time.time()
         for seq in range(3):  # three messages queued in one slot (a daemon makes one a slot; the link sends any)
             links[1].publish(team_wire.encode(team_wire.TeamMessage(1, n, seq, made, 0.0, 1.0, (0.0, 0.0, 0.0), 0.0, 0.0, True)))
-        assert wait_for(lambda: len(inboxes[0].arrivals_made_at(made)) == 3, 10.0)
+        assert wait_for(lambda: len(inboxes[0].arrivals_made_at(made)) == 3, 10.0, poll_s=0.002)
         slot = publish_slot_s(made, team_cfg(1, n, "zenoh://tcp/127.0.0.1:1").publish_rate_hz)  # 5 Hz: the next 0.2 s
         assert min(inboxes[0].arrivals_made_at(made)) >= slot - 1e-3  # none before its slot's instant
 
 
 def test_a_client_member_waits_for_its_router():
     locator = f"tcp/127.0.0.1:{free_port(socket.SOCK_STREAM)}"
-    box = Inbox()
-    link = open_team_link(team_cfg(1, 2, f"zenoh+client://{locator}"), box)
+    link = open_team_link(team_cfg(1, 2, f"zenoh+client://{locator}"))
     try:
         link.publish(b"x" * 80)  # no router yet: dropped and counted, never raised
         assert link.stats()["connected"] is False and link.stats()["dropped_not_open"] == 1
@@ -136,7 +145,7 @@ def test_a_ring_member_subscribes_to_its_neighbours_only():
     cfgs = [config_from_dict({"team": {"name": "t", "index": i, "members": n, "topology": "ring",
                                        "uri": f"zenoh+client://{locator}"}}).team for i in range(n)]  # fmt: skip
     inboxes = [Inbox() for _ in range(n)]
-    links = [open_team_link(c, box) for c, box in zip(cfgs, inboxes)]
+    links = open_links(cfgs, inboxes)
     try:
         def ring_heard() -> bool:
             for i, link in enumerate(links):
