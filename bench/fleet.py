@@ -54,7 +54,7 @@ TARGET_HEADING_RAD = -math.pi / 2
 PATH_RADIUS_M = 20.0
 
 
-TEAM_SETTLE_S = 60.0  # the team's window starts this long after every member engaged (the spacing converges)
+TEAM_SETTLE_S = 120.0  # the team's window starts this long after every member engaged: 20 boats 6.3 m apart sort themselves out (docs/team.md, "Cost")
 TEAM_TOPOLOGY = "all"  # the default; ring costs less CPU but spaces 20 boats far worse (docs/team.md, "Cost")
 TEAM_MIN_SEPARATION_M = 2.0  # 20 boats on a 20 m circle are 6.3 m apart: the default 5 m would make them all yield
 

@@ -25,13 +25,19 @@ In both cases
 
 where y_i in [0, 1] is the separation yield (T-4): a member closer than 2 d_min to one *ahead*
 of it along the path (wrap_L(gamma_j - gamma_i) > 0) slows its path point,
-y = clip((d - d_min) / d_min, 0, 1), stopping it at the minimum separation d_min.
+y = clip((d - d_min) / d_min, 0, 1), stopping it at the minimum separation d_min; but never
+below the rate at which its path point still moves ahead at the vehicle's steerage speed
+(T-4'): a vehicle that cannot slow further would overrun the path point and turn back for it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
+
+from rmpf_link.model.geometry import Array
 
 
 def neighbours_of(index: int, members: int, topology: str, explicit: tuple[int, ...] = ()) -> tuple[int, ...]:
@@ -93,8 +99,15 @@ def coordinate(
     gain_1_s: float,
     max_rate_m_s: float,
     min_separation_m: float,
+    yield_floor_m_s: float = -math.inf,
 ) -> Coordination:
-    """(T-1)-(T-4) for member ``index`` at path parameter ``gamma`` with its fresh ``neighbours`` (at least one)."""
+    """(T-1)-(T-4') for member ``index`` at path parameter ``gamma`` with its fresh ``neighbours`` (at least one).
+
+    ``yield_floor_m_s``: the least nominal rate the yield may leave (:func:`steerage_rate_m_s`;
+    -inf: none, a vehicle that can stop). The yield never lowers the nominal rate below it,
+    nor at all where the rate without the yield is already below it; ``yield_factor`` is the
+    factor applied.
+    """
     e = spacing_error(gamma, offsets, index, neighbours, period)
     c = -max(-max_rate_m_s, min(max_rate_m_s, gain_1_s * e)) if gain_1_s > 0.0 else 0.0
     y = 1.0
@@ -102,7 +115,25 @@ def coordinate(
     for n in neighbours:
         if d_min > 0.0 and n.distance_m < 2.0 * d_min and wrap(n.gamma - gamma, period) > 0.0:
             y = min(y, max(0.0, min(1.0, (n.distance_m - d_min) / d_min)))
-    return Coordination(y * (gamma_dot_d + c), c, y, e)
+    free = gamma_dot_d + c  # > 0: c_max < gamma_dot_d
+    if y < 1.0 and y * free < yield_floor_m_s:  # (T-4')
+        y = max(y, min(1.0, yield_floor_m_s / free))
+    return Coordination(y * free, c, y, e)
+
+
+def steerage_rate_m_s(
+    tangent_ned: Array, frame_vel_ned_m_s: Array, steerage_speed_m_s: float
+) -> float:
+    """(T-4'): the path rate gamma_dot at which the path point moves ahead along its tangent at the steerage speed v_s.
+
+    The path point's velocity is v_f + T gamma_dot, with T = R_t dp_d/dgamma (``tangent_ned``) and
+    v_f = v_t + R_t S(w_t) p_d (``frame_vel_ned_m_s``, the target frame's velocity there); its
+    speed along T is T.v_f / |T| + |T| gamma_dot, which is v_s at (v_s - T.v_f / |T|) / |T|.
+    """
+    norm = float(np.linalg.norm(tangent_ned))
+    if norm <= 0.0:
+        return -math.inf
+    return (steerage_speed_m_s - float(np.dot(tangent_ned, frame_vel_ned_m_s)) / norm) / norm
 
 
 def horizontal_distance_m(a: tuple[float, ...], b: tuple[float, ...]) -> float:

@@ -230,11 +230,14 @@ class TeamMember:
                 out[j] = (h.msg, max(0.0, age))
         return out
 
-    def coordinate(self, now_s: float, gamma: float, pos_target_m: tuple[float, ...]) -> Coordination | None:
+    def coordinate(
+        self, now_s: float, gamma: float, pos_target_m: tuple[float, ...], yield_floor_m_s: float = -math.inf
+    ) -> Coordination | None:
         """The coordination of this tick (:func:`~rmpf_link.control.coordination.coordinate`); None: no fresh neighbour.
 
         ``pos_target_m``: this vehicle in the target frame (:func:`target_frame_position_m`), as the
         neighbours report theirs: distances between members need no common EKF origin.
+        ``yield_floor_m_s``: (T-4'), the least rate the separation yield may leave.
         """
         fresh = self.fresh(now_s)
         if not fresh or (self.cfg.topology != "all" and len(fresh) < len(self.neighbours)):
@@ -246,7 +249,7 @@ class TeamMember:
         c = self.cfg
         out = coordinate(
             gamma, self.offsets, c.index, neighbours, self.period, self.gamma_dot_d, c.gain_1_s, c.max_rate_m_s,
-            c.min_separation_m,
+            c.min_separation_m, yield_floor_m_s,
         )  # fmt: skip
         st = self.stats
         st.spacing_sq_sum += out.spacing_error_m * out.spacing_error_m

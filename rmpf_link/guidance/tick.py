@@ -12,6 +12,7 @@ sample's source time), ``tick(now, vehicle)`` at the loop rate. It returns what 
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -21,6 +22,7 @@ from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
 from rmpf_link.control import actuation
 from rmpf_link.control.actuation import ActuationParams, SteeringClass
+from rmpf_link.control.coordination import steerage_rate_m_s
 from rmpf_link.control.factory import make_controller, path_from_config
 from rmpf_link.control.params import LawParams
 from rmpf_link.control.step import StepOutput
@@ -28,9 +30,9 @@ from rmpf_link.estimation import make_estimator
 from rmpf_link.estimation.types import TargetEstimate
 from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
 from rmpf_link.guidance.team import TeamMember, target_frame_position_m
-from rmpf_link.model.geometry import Array
+from rmpf_link.model.geometry import Array, skew
 from rmpf_link.model.paths import nearest_gamma
-from rmpf_link.model.poses import VehiclePose
+from rmpf_link.model.poses import TargetState, VehiclePose
 from rmpf_link.safety.envelope import envelope_violation, ramp_command, standoff_command, standoff_command_3d
 from rmpf_link.safety.states import STREAMING_STATES, Inputs, State, Transition, next_state
 
@@ -191,7 +193,7 @@ class Guidance:
         nominal = team_pos = None
         if self.team is not None:  # the team's coordination of gamma_dot (docs/team.md); None: alone
             team_pos = target_frame_position_m(vehicle.pose.pos_ned_m, target)
-            coord = self.team.coordinate(now_s, self.controller.gamma, team_pos)
+            coord = self.team.coordinate(now_s, self.controller.gamma, team_pos, self._yield_floor_m_s(target))
             nominal = coord.nominal_m_s if coord is not None else None
         step = self.controller.step(vehicle.pose, target, dt if self._engaged_at != now_s else 0.0, nominal)
         command, override, mode = self._actuate(step, vehicle.pose, est)
@@ -214,6 +216,16 @@ class Guidance:
         return TickResult(self.state, transition, command, step, est, override, setpoint, mode, team_pos)
 
     # ------------------------------------------------------------------ pieces
+    def _yield_floor_m_s(self, target: TargetState) -> float:
+        """(T-4'), docs/team.md: the least rate the separation yield may leave a vehicle that needs way on; -inf for one that can stop."""
+        p = self.actuation_params
+        if not p.needs_way_on:
+            return -math.inf
+        gamma = self.controller.gamma
+        p_d = self.path.position(gamma)
+        frame_vel = target.vel_ned_m_s + target.rot @ (skew(target.omega_rad_s, self.n) @ p_d)
+        return steerage_rate_m_s(target.rot @ self.path.tangent(gamma), frame_vel, max(p.speed_min_m_s, p.steerage_speed_m_s))
+
     def _engage(self, now_s: float, pose: VehiclePose | None, est: TargetEstimate) -> None:
         """Entering a streaming state: gamma, the observers and the turn side restart (the authors' code)."""
         self._turn_side = 0

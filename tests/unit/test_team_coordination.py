@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from rmpf_link.control.coordination import Neighbour, coordinate, neighbours_of, spacing_error, wrap
+from rmpf_link.config import config_from_dict
+from rmpf_link.control.coordination import Neighbour, coordinate, neighbours_of, spacing_error, steerage_rate_m_s, wrap
+from rmpf_link.guidance.tick import Guidance
+from rmpf_link.model.poses import TargetState
 
 L = 2.0 * math.pi * 20.0
 FAR = 100.0  # m: no separation yield
@@ -72,19 +76,49 @@ def test_separation_yields_to_the_member_ahead_only():
     assert coordinate(0.0, None, 0, [at_min], L, 1.0, 0.0, 0.5, 0.0).yield_factor == 1.0  # separation off
 
 
+def test_the_yield_never_slows_a_vehicle_that_needs_way_on_below_its_steerage_rate():
+    """(T-4'): stopped at d_min, the nominal rate is the floor; where even the free rate is below it, no yield."""
+    at_min = Neighbour(1, 2.0, 5.0)
+    c = coordinate(0.0, None, 0, [at_min], L, 1.0, 0.0, 0.5, 5.0, yield_floor_m_s=0.6)
+    assert c.nominal_m_s == pytest.approx(0.6) and c.yield_factor == pytest.approx(0.6)
+    half = Neighbour(1, 2.0, 7.5)  # asks for y = 0.5, above the floor: unchanged
+    assert coordinate(0.0, None, 0, [half], L, 1.0, 0.0, 0.5, 5.0, yield_floor_m_s=0.3).yield_factor == pytest.approx(0.5)
+    slow_side = coordinate(0.0, None, 0, [at_min], L, 1.0, 0.0, 0.5, 5.0, yield_floor_m_s=1.5)
+    assert slow_side.yield_factor == 1.0 and slow_side.nominal_m_s == 1.0  # the law's own rate: no further slowing
+    free = coordinate(0.0, None, 0, [Neighbour(1, 2.0, 50.0)], L, 1.0, 0.0, 0.5, 5.0, yield_floor_m_s=1.5)
+    assert free.nominal_m_s == 1.0  # the floor only bounds a yield; it never speeds a member up
+
+
+def test_steerage_rate_is_where_the_path_point_moves_ahead_at_the_steerage_speed():
+    """Path point velocity v_f + T gamma_dot; its speed along T is v_s at (v_s - T.v_f/|T|)/|T| (closed form)."""
+    east = np.array([0.0, 1.0])
+    assert steerage_rate_m_s(east, np.array([0.0, -1.0]), 0.5) == pytest.approx(1.5)  # the frame carries it back at 1 m/s
+    assert steerage_rate_m_s(east, np.array([0.0, 1.0]), 0.5) == pytest.approx(-0.5)  # ... or ahead: it may stop
+    assert steerage_rate_m_s(east, np.array([3.0, 0.0]), 0.5) == pytest.approx(0.5)  # across the tangent: no help
+    assert steerage_rate_m_s(2.0 * east, np.array([0.0, -1.0]), 0.5) == pytest.approx(0.75)  # |T| = 2: half the rate
+    assert steerage_rate_m_s(np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.5) == -math.inf
+    for g in (1.5, 0.75):  # the path point's speed along T at that rate is v_s
+        t = east * (2.0 if g == 0.75 else 1.0)
+        v = np.array([0.0, -1.0]) + t * g
+        assert float(np.dot(v, t) / np.linalg.norm(t)) == pytest.approx(0.5)
+
+
 @settings(max_examples=300, deadline=None)
 @given(
     st.floats(-1e4, 1e4),
     st.lists(st.tuples(st.floats(-1e4, 1e4), st.floats(0.0, 50.0)), min_size=1, max_size=6),
     st.floats(0.0, 5.0),
     st.floats(0.0, 0.99),
+    st.one_of(st.just(-math.inf), st.floats(-3.0, 3.0)),
 )
-def test_the_nominal_rate_is_finite_bounded_and_never_negative(gamma, others, gain, c_max):
+def test_the_nominal_rate_is_finite_bounded_and_never_negative(gamma, others, gain, c_max, floor):
     gd = 1.0
     nb = [Neighbour(j + 1, g, d) for j, (g, d) in enumerate(others)]
-    c = coordinate(gamma, None, 0, nb, L, gd, gain, c_max, 5.0)
+    c = coordinate(gamma, None, 0, nb, L, gd, gain, c_max, 5.0, yield_floor_m_s=floor)
     assert math.isfinite(c.nominal_m_s) and abs(c.correction_m_s) <= c_max + 1e-12
     assert 0.0 <= c.nominal_m_s <= gd + c_max + 1e-12
+    free = gd + c.correction_m_s
+    assert c.nominal_m_s == pytest.approx(free) or c.nominal_m_s >= min(free, floor) - 1e-12  # (T-4')
     assert -L / 2 - 1e-9 <= c.spacing_error_m <= L / 2 + 1e-9
 
 
@@ -111,3 +145,14 @@ def test_gap_consensus_spreads_a_team_without_reordering_it(start):
     now = [i for _, i in arcs]
     k = now.index(order[0])
     assert now[k:] + now[:k] == order
+
+
+@pytest.mark.parametrize("along_m_s, expected", [(-1.0, 1.5), (1.0, -0.5), (0.0, 0.5)])
+def test_a_rudder_member_takes_its_floor_from_the_target_frames_velocity_at_its_path_point(along_m_s, expected):
+    """Guidance's (T-4') input: a target frame moving along the path point's tangent at ``along_m_s``, not rotating."""
+    g = Guidance(config_from_dict({"vehicle": {"steering": "rudder", "steerage_speed_m_s": 0.5}}))
+    t = g.path.tangent(g.controller.gamma)
+    target = TargetState(np.zeros(2), np.eye(2), along_m_s * t / np.linalg.norm(t), 0.0)
+    assert g._yield_floor_m_s(target) == pytest.approx(expected / np.linalg.norm(t))
+    g.set_steering("holonomic")  # can stop: no floor
+    assert g._yield_floor_m_s(target) == -math.inf
