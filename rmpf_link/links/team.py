@@ -24,7 +24,7 @@ it subscribes to its neighbours' keys only, so Zenoh delivers (and the member pa
 else. What arrives waits in a ring of ``RECEIVE_CAPACITY`` messages on Zenoh's side (the oldest
 dropped when it is full: the seq gaps count them as lost) until the daemon's loop takes it with
 :meth:`ZenohTeamLink.receive`, once a tick: Zenoh's receiving thread never runs Python for a team
-message, which costs about half of what a callback does (docs/team.md, "Cost"), and the
+message, which costs about a third of what a callback does (docs/team.md, "Cost"), and the
 coordination, which only uses the reports at the tick, sees the same ones. The member's own
 messages are not delivered to it.
 """
