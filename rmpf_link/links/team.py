@@ -17,14 +17,15 @@ Messages are published with congestion control DROP and ``express`` (a team repo
 perishable: the next one replaces it), each at the instant of its slot on the team's grid of
 UNIX time (:func:`~rmpf_link.guidance.team.publish_slot_s`, every 1 / ``team.publish_rate_hz``):
 a sender thread holds it until then, so the members' messages travel together and each member
-receives them in one wake-up of Zenoh's receiving side, which costs it a fraction of what
-messages arriving one by one do (docs/team.md, "Cost"). With ``topology: all`` a member
+can receive them in one wake-up of Zenoh's receiving side instead of one each (docs/team.md,
+"Cost"). With ``topology: all`` a member
 subscribes to the team's wildcard and hears every other member; with ``ring`` or ``explicit``
 it subscribes to its neighbours' keys only, so Zenoh delivers (and the member pays for) nothing
 else. What arrives waits in a ring of ``RECEIVE_CAPACITY`` messages on Zenoh's side (the oldest
 dropped when it is full: the seq gaps count them as lost) until the daemon's loop takes it with
 :meth:`ZenohTeamLink.receive`, once a tick: Zenoh's receiving thread never runs Python for a team
-message, which costs about a third of what a callback does (docs/team.md, "Cost"), and the
+message (in the bench's daemons their extra CPU went from 0.17 % of a core to nothing
+measurable: docs/team.md, "Cost"), and the
 coordination, which only uses the reports at the tick, sees the same ones. The member's own
 messages are not delivered to it.
 """
