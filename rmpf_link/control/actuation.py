@@ -66,6 +66,11 @@ class ActuationParams:
     def needs_way_on(self) -> bool:
         return self.steering == "rudder"
 
+    @property
+    def least_way_on_m_s(self) -> float:
+        """The least speed a command changed by rules 1 and 2 keeps: v_s, or the speed limit's floor if higher."""
+        return max(self.speed_min_m_s, self.steerage_speed_m_s)
+
 
 class Actuated(NamedTuple):
     """An actuated command: forward speed, the yaw rate to achieve, the rule used, the committed side."""
@@ -131,7 +136,7 @@ def actuate(
             turn_side = 1 if bearing_rad > 0.0 else -1
     elif off > BEHIND_ENTER_RAD:
         turn_side = 1 if bearing_rad >= 0.0 else -1
-    lo, hi = max(p.speed_min_m_s, p.steerage_speed_m_s), p.speed_max_m_s
+    lo, hi = p.least_way_on_m_s, p.speed_max_m_s
     if turn_side != 0:
         v = min(max(min(desired_speed_m_s, p.full_authority_speed_m_s), lo), hi)
         w = turn_side * yaw_rate_authority_rad_s(p, v)

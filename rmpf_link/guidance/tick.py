@@ -30,7 +30,8 @@ from rmpf_link.estimation import make_estimator
 from rmpf_link.estimation.types import TargetEstimate
 from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
 from rmpf_link.guidance.team import TeamMember, target_frame_position_m
-from rmpf_link.model.geometry import Array, skew
+from rmpf_link.model.geometry import Array
+from rmpf_link.model.laws import feedforward
 from rmpf_link.model.paths import nearest_gamma
 from rmpf_link.model.poses import TargetState, VehiclePose
 from rmpf_link.safety.envelope import envelope_violation, ramp_command, standoff_command, standoff_command_3d
@@ -86,6 +87,7 @@ class Guidance:
         self.n = cfg.controller.n
         self.params = LawParams.from_config(cfg.controller)
         self.path = path_from_config(cfg.path)
+        self._eye = np.eye(self.n)  # NED as the "body" frame of feedforward (the yield floor, (T-4'))
         self.controller = make_controller(self.params, self.path)
         self.estimator = make_estimator(cfg.estimator)
         tl = cfg.target_link
@@ -222,9 +224,10 @@ class Guidance:
         if not p.needs_way_on:
             return -math.inf
         gamma = self.controller.gamma
-        p_d = self.path.position(gamma)
-        frame_vel = target.vel_ned_m_s + target.rot @ (skew(target.omega_rad_s, self.n) @ p_d)
-        return steerage_rate_m_s(target.rot @ self.path.tangent(gamma), frame_vel, max(p.speed_min_m_s, p.steerage_speed_m_s))
+        tangent = self.path.tangent(gamma)
+        # the target frame's velocity at the path point: (8)'s feed-forward, in NED, without gamma_dot
+        frame_vel = feedforward(self._eye, target.rot, target.vel_ned_m_s, target.omega_rad_s, self.path.position(gamma), tangent, 0.0)
+        return steerage_rate_m_s(target.rot @ tangent, frame_vel, p.least_way_on_m_s)
 
     def _engage(self, now_s: float, pose: VehiclePose | None, est: TargetEstimate) -> None:
         """Entering a streaming state: gamma, the observers and the turn side restart (the authors' code)."""
