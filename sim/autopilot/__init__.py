@@ -7,8 +7,9 @@ Four dialects, chosen by ``VehicleSimConfig.dialect`` (``docs/sitl.md``, "What i
   ArduPilot Copter (:mod:`sim.autopilot.copter`);
 * ``px4`` -- PX4 (:mod:`sim.autopilot.px4`): a boat or rover, or with plant ``multicopter`` a quadrotor;
 * ``ned_velocity`` -- an ArduSub-like ROV (:mod:`sim.autopilot.sub`);
-* ``dune`` -- LSTS DUNE on a Light AUV (:mod:`sim.autopilot.dune`, plant ``lauv``), over IMC, not
-  MAVLink: everything below but the last paragraph is about the MAVLink dialects.
+* ``dune`` -- LSTS DUNE on a Light AUV (:mod:`sim.autopilot.dune`, with its control tasks in
+  :mod:`sim.autopilot.dune_control` and what it sends in :mod:`sim.autopilot.dune_messages`; plant
+  ``lauv``), over IMC, not MAVLink: everything below but the last paragraph is about the MAVLink dialects.
 
 What every dialect does alike lives in :mod:`sim.autopilot.base` (message handling, commands,
 arming, modes, stream rates, the parameter protocol, signing) and :mod:`sim.autopilot.messages`

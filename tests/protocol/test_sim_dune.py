@@ -1,4 +1,5 @@
-"""The SITL as a DUNE LAUV, sans-IO, under a simulated clock: every rule of ``sim.autopilot.dune``, through the IMC codec.
+"""The SITL as a DUNE LAUV, sans-IO, under a simulated clock: every rule of ``sim.autopilot.dune`` (and of its
+``dune_control`` and ``dune_messages``), through the IMC codec.
 
 Each companion below packs what it sends (``rmpf_link.imc.codec.encode``), the vehicle's side
 parses it, and what the vehicle emits is packed and parsed again for the nodes it is sent to
@@ -49,15 +50,9 @@ from rmpf_link.imc.spec import (
     Z_DEPTH,
 )
 from rmpf_link.imc.uri import services_url
-from sim.autopilot.dune import (
-    ENT_ATTITUDE,
-    MANEUVER_LOOPS,
-    STATION_KEEPING_ID,
-    STATION_KEEPING_RADIUS_M,
-    VERTICAL_TIMEOUT_TEXT,
-    YAW_TIMEOUT_TEXT,
-    DuneAutopilot,
-)
+from sim.autopilot.dune import MANEUVER_LOOPS, STATION_KEEPING_RADIUS_M, DuneAutopilot
+from sim.autopilot.dune_control import VERTICAL_TIMEOUT_TEXT, YAW_TIMEOUT_TEXT
+from sim.autopilot.dune_messages import ENT_ATTITUDE, STATION_KEEPING_ID
 from sim.autopilot.guidance import heading_rate
 from sim.plants import LAUV_FULL_AUTHORITY_SPEED_M_S, LAUV_SPEED_MAX_M_S, LAUV_YAW_RATE_MAX_RAD_S
 from sim.vehicle import Vehicle
