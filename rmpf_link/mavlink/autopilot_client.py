@@ -6,14 +6,8 @@ opens a socket or reads a clock: every call takes ``now_s`` (the daemon's monoto
 
 Conventions (docs/sitl.md, docs/deployment.md):
 - identity: MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID, 1 Hz HEARTBEAT;
-- ArduPilot Rover/boat: velocity + yaw-rate setpoint in BODY_NED (8), vx = v_f, vy = 0
-  (Rover reads |(vx, vy)| with the sign of vx as speed in every frame), type_mask 1479;
-  guided = custom_mode 15 (Rover/boat) or 4 (Copter/Sub);
-- PX4: LOCAL_NED (1) with the true NED velocity vector; guided = OFFBOARD (main mode 6); a
-  multicopter also gets the integral of that velocity as its position (type_mask 1472,
-  :class:`PositionReference`);
-- ``ned_velocity`` (the SITL's 3D plant, or a copter in GUIDED): LOCAL_NED velocity vector
-  v_f R_v e1 and the yaw rate.
+- guided = custom_mode 15 (ArduPilot Rover/boat) or 4 (Copter/Sub); PX4: OFFBOARD (main mode 6);
+- the setpoint per dialect (frame, type_mask, position, velocity): :mod:`rmpf_link.mavlink.setpoints`.
 The dialect follows the autopilot's HEARTBEAT (MAV_AUTOPILOT_PX4 -> px4) unless the config
 says ``ned_velocity``.
 
@@ -35,17 +29,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from pymavlink.dialects.v20 import development as mav_development
 
 from rmpf_link.config import AutopilotLinkConfig
-from rmpf_link.model.poses import VehiclePose
+from rmpf_link.mavlink.setpoints import PositionReference, setpoint_fields, velocity_frame, velocity_mask
 from rmpf_link.model.geodesy import GeoOrigin
 from rmpf_link.model.geometry import Array, rot2, rot3_from_euler
+from rmpf_link.model.poses import VehiclePose
 
-TYPE_MASK_VEL_YAWRATE = 1479  # 0x05C7: ignore position, acceleration and yaw
-TYPE_MASK_VEL_Z_YAWRATE = TYPE_MASK_VEL_YAWRATE & ~0x004  # 1475: the same with the z position used (PX4 height hold)
-TYPE_MASK_POS_VEL_YAWRATE = TYPE_MASK_VEL_YAWRATE & ~0x007  # 1472: x, y, z, velocity and yaw rate (PX4 multicopter)
-POSITION_REF_LEASH_M = 2.0  # PX4's position reference stays this close to the measured position ...
-POSITION_REF_GAP_S = 0.5  # ... and restarts there after a gap in the setpoints longer than this
-FRAME_LOCAL_NED = mav.MAV_FRAME_LOCAL_NED  # 1
-FRAME_BODY_NED = mav.MAV_FRAME_BODY_NED  # 8
 PX4_OFFBOARD_MAIN_MODE = 6
 ROVER_GUIDED = 15
 COPTER_GUIDED = 4
@@ -71,40 +59,6 @@ Message = mav.MAVLink_message  # what the client takes in and builds (a pymavlin
 SEVERITY_CRITICAL = mav.MAV_SEVERITY_CRITICAL  # STATUSTEXT severities the daemon uses
 SEVERITY_WARNING = mav.MAV_SEVERITY_WARNING
 SEVERITY_INFO = mav.MAV_SEVERITY_INFO
-
-
-class PositionReference:
-    """The position a PX4 multicopter is sent with its velocity: the integral of the velocity commanded, on a leash.
-
-    Each call advances the reference by the previous command over the time since, p_k =
-    p_{k-1} + (t_k - t_{k-1}) v_{k-1}, keeps it within ``leash_m`` of the measured position
-    (a vehicle that cannot follow does not wind it up), and returns the point half an interval
-    ahead, p_k + h/2 v_k (h the last interval): PX4 holds a setpoint until the next, so its mean
-    position error over the interval is the vehicle's lag, not the setpoint's age. After no call
-    for ``gap_s`` (or at the first) the reference starts at the measured position.
-    """
-
-    def __init__(self, leash_m: float = POSITION_REF_LEASH_M, gap_s: float = POSITION_REF_GAP_S) -> None:
-        self.leash_m, self.gap_s = leash_m, gap_s
-        self.pos_ned_m: Array | None = None
-        self._vel: Array | None = None
-        self._at_s = -math.inf
-        self._h_s = 0.0
-
-    def advance(self, vel_ned_m_s: Array, measured_ned_m: Array, now_s: float) -> Array:
-        """The position to send now with the velocity ``vel_ned_m_s`` (2 or 3 axes, as ``measured_ned_m``)."""
-        h = now_s - self._at_s
-        fresh = self.pos_ned_m is not None and self._vel is not None and self.pos_ned_m.shape == measured_ned_m.shape
-        if not (fresh and 0.0 <= h <= self.gap_s):
-            p, self._h_s = np.array(measured_ned_m, dtype=float), 0.0
-        else:
-            p, self._h_s = self.pos_ned_m + h * self._vel, h
-        off = p - measured_ned_m
-        dist = float(np.linalg.norm(off))
-        if dist > self.leash_m:
-            p = measured_ned_m + off * (self.leash_m / dist)
-        self.pos_ned_m, self._vel, self._at_s = p, np.array(vel_ned_m_s, dtype=float), now_s
-        return p + 0.5 * self._h_s * self._vel
 
 
 @dataclass
@@ -384,44 +338,14 @@ class AutopilotClient:
         yaw_rate_rad_s: float | None = None,
         vel_ned_m_s: Array | None = None,
     ) -> mav.MAVLink_set_position_target_local_ned_message:
-        """SET_POSITION_TARGET_LOCAL_NED velocity + yaw rate for command u_v in this autopilot's frame.
+        """SET_POSITION_TARGET_LOCAL_NED for command u_v in this autopilot's dialect (:func:`~rmpf_link.mavlink.setpoints.setpoint_fields`).
 
-        Planar commands carry ``vz_m_s`` as the vertical velocity; ``z_m`` (NED down) also sends
-        the z position, which PX4 holds with its own position loop. To PX4 with ``z_m`` (a
-        multicopter holding its height) or in 3D, the setpoint also carries the horizontal (3D:
-        every) position of :attr:`reference`, the integral of the velocity sent (type_mask 1472),
-        so that PX4's position P closes what its velocity loop leaves (a velocity alone gets no
-        position correction there: a draggy airframe flies slower than commanded). The yaw rate
-        (an earth-frame heading rate for every autopilot here) is u_v's last channel unless
-        ``yaw_rate_rad_s`` is given (3D: the heading command of docs/3d.md). ``vel_ned_m_s``: a
-        holonomic vehicle's velocity vector (planar: with ``vz_m_s``) instead of v_f along the nose;
-        the ardupilot dialect sends it in BODY_NED, rotated by the pose's heading (ArduPilot Copter
-        rotates it back by its own yaw when it arrives).
+        The yaw rate (an earth-frame heading rate for every autopilot here) is u_v's last channel
+        unless ``yaw_rate_rad_s`` is given (3D: the heading command of docs/3d.md); a PX4
+        multicopter's position is :attr:`reference`'s.
         """
-        v_f = float(u[0])
         yaw_rate = float(u[-1]) if yaw_rate_rad_s is None else float(yaw_rate_rad_s)
-        if vel_ned_m_s is not None:
-            v3 = np.array([0.0, 0.0, vz_m_s])
-            v3[: len(vel_ned_m_s)] = vel_ned_m_s
-            frame = FRAME_LOCAL_NED
-            if self.dialect == "ardupilot":
-                c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
-                frame, v3[:2] = FRAME_BODY_NED, (c * v3[0] + s * v3[1], -s * v3[0] + c * v3[1])
-            vel = (float(v3[0]), float(v3[1]), float(v3[2]))
-        elif self.dialect == "ardupilot":
-            frame, vel = FRAME_BODY_NED, (v_f, 0.0, vz_m_s)
-        else:
-            body_x = pose.rot[:, 0]
-            vel3 = np.array([0.0, 0.0, vz_m_s])
-            vel3[: body_x.shape[0]] = v_f * body_x
-            frame, vel = FRAME_LOCAL_NED, (float(vel3[0]), float(vel3[1]), float(vel3[2]))
-        pos = (0.0, 0.0, 0.0 if z_m is None else z_m)
-        mask = TYPE_MASK_VEL_YAWRATE if z_m is None else TYPE_MASK_VEL_Z_YAWRATE
-        dims = pose.pos_ned_m.shape[0]
-        if self.dialect == "px4" and (z_m is not None or dims == 3):  # a multicopter: fly a moving position
-            ref = self.reference.advance(np.array(vel[:dims]), pose.pos_ned_m, now_s)
-            pos = (float(ref[0]), float(ref[1]), z_m if z_m is not None else float(ref[2]))
-            mask = TYPE_MASK_POS_VEL_YAWRATE
+        frame, mask, pos, vel = setpoint_fields(self.dialect, float(u[0]), pose, now_s, self.reference, vz_m_s, z_m, vel_ned_m_s)
         return mav.MAVLink_set_position_target_local_ned_message(
             self._time_boot_ms(now_s),
             self.cfg.target_system,
@@ -436,11 +360,9 @@ class AutopilotClient:
 
     def zero_setpoint(self, now_s: float, z_m: float | None = None) -> mav.MAVLink_set_position_target_local_ned_message:
         """A stop setpoint (PX4 needs a stream before OFFBOARD can be entered); ``z_m`` holds that height."""
-        frame = FRAME_BODY_NED if self.dialect == "ardupilot" else FRAME_LOCAL_NED
-        mask = TYPE_MASK_VEL_YAWRATE if z_m is None else TYPE_MASK_VEL_Z_YAWRATE
         return mav.MAVLink_set_position_target_local_ned_message(
-            self._time_boot_ms(now_s), self.cfg.target_system, self.cfg.target_component, frame,
-            mask, 0, 0, 0.0 if z_m is None else z_m, 0, 0, 0, 0, 0, 0, 0, 0,
+            self._time_boot_ms(now_s), self.cfg.target_system, self.cfg.target_component, velocity_frame(self.dialect),
+            velocity_mask(z_m), 0, 0, 0.0 if z_m is None else z_m, 0, 0, 0, 0, 0, 0, 0, 0,
         )
 
     def statustexts(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> list[mav.MAVLink_statustext_message]:

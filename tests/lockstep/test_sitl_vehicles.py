@@ -14,7 +14,7 @@ import pytest
 
 from rmpf_link.config import config_from_dict
 from rmpf_link.guidance.engine import DaemonEngine
-from rmpf_link.mavlink.autopilot_client import TYPE_MASK_POS_VEL_YAWRATE, TYPE_MASK_VEL_Z_YAWRATE
+from rmpf_link.mavlink.setpoints import TYPE_MASK_POS_VEL_YAWRATE, TYPE_MASK_VEL_Z_YAWRATE
 from sim.experiment_3d import PATHS, case_config
 from sim.lockstep import World
 

@@ -10,13 +10,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from rmpf_link.config import AutopilotLinkConfig
 from rmpf_link.model.poses import VehiclePose
 from rmpf_link.model.geometry import rot2
-from rmpf_link.mavlink.autopilot_client import (
-    POSITION_REF_LEASH_M,
-    TYPE_MASK_POS_VEL_YAWRATE,
-    TYPE_MASK_VEL_YAWRATE,
-    AutopilotClient,
-    PositionReference,
-)
+from rmpf_link.mavlink.autopilot_client import AutopilotClient
+from rmpf_link.mavlink.setpoints import POSITION_REF_LEASH_M, TYPE_MASK_POS_VEL_YAWRATE, TYPE_MASK_VEL_YAWRATE, PositionReference
 
 
 def from_vehicle(msg, sysid=1, compid=1):
