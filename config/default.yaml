@@ -42,16 +42,19 @@ path:
   depth_m: 0.0
   tilt_rad: 0.3
 estimator:
-  type: paper
+  type: ct_ekf  # ct_ekf: the IMM of coordinated-turn EKFs (turning targets); paper: the paper's constant-velocity filter
   process_var_pos: 0.1
   process_var_heading: 0.0001
+  process_var_depth: 0.001  # the depth filter's white acceleration, (m/s^2)^2
   meas_var_pos_m2: 0.1
   meas_var_heading_rad2: 0.0001
   init_std_pos_m: 2.0
   init_std_heading_rad: 1.0
   init_std_vel_m_s: 0.1
   init_std_yaw_rate_rad_s: 0.1
-  timeout_s: null  # the feed's default: 10 s (wire, MAVLink, NMEA GPS), 65 s (AIS)
+  timeout_s: null  # the feed's default: 10 s (wire, MAVLink, NMEA GPS, IMC), 65 s (AIS)
+  coast_s: null  # past the timeout, follow the prediction this much longer at most; null: the feed's default, 50 s (AIS 60 s); 0: hold at the timeout (the paper)
+  coast_max_pos_std_m: 3.0  # ... while its position std stays within this; then hold the target at its last received pose
   history_s: 5.0
   fuse_reported_velocity: true
   meas_var_vel_m2_s2: 0.01

@@ -22,7 +22,11 @@ and the daemon streamed to it in the guided mode again; ``resumed_after_s`` coun
 fault's end (the GPS back; the HOLD's instant). ``states_seen``: the engagement states in the
 order first met. Goals (:data:`GOALS`): ``gps_failsafe_resume`` resumes with
 ``rms_last_120s_m`` <= 0.5; ``gps_failsafe_default`` and ``pilot_hold`` never resume;
-``target_blackout_30s`` keeps ``max_error_m`` <= 5 without TARGET_LOST.
+``target_blackout_30s`` keeps ``max_error_m`` <= 5 without TARGET_LOST: the default estimator (the
+CT-EKF) coasts through it (COASTING from the 10 s timeout, :mod:`rmpf_link.estimation.coasting`);
+``coasting`` is its ``summary.json`` entry. ``smoothness``: the figures of
+:mod:`rmpf_link.analysis.smoothness` of the commands sent from 120 s (no step across a tick that
+sent nothing: the HOLD of a failsafe).
 """
 
 from __future__ import annotations
@@ -35,6 +39,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from rmpf_link.analysis.smoothness import EXPERIMENT_SKIP_S, SmoothnessMeter
 from rmpf_link.config import Config, config_from_dict
 from rmpf_link.safety.states import STREAMING_STATES, State
 from sim.autopilot.rover import ROVER_HOLD
@@ -103,6 +108,7 @@ def run_case(case: Case, duration_s: float = DURATION_S) -> dict[str, Any]:
     began = ended = left = engaged = False
     resumed_at_s: float | None = None
     t_s, error_m, states = [], [], {}
+    meter = SmoothnessMeter()
     for k in range(1, int(round(duration_s / period)) + 1):
         t = k * period
         w.run_until(t)
@@ -122,10 +128,17 @@ def run_case(case: Case, duration_s: float = DURATION_S) -> dict[str, Any]:
         if engaged:
             t_s.append(t)
             error_m.append(w.true_mpf_error_m())
+        r = w.last_output.result if w.last_output is not None else None
+        if r is None or r.step is None or r.setpoint is None:
+            meter.gap()
+        elif t >= EXPERIMENT_SKIP_S:
+            yaw_rate, speed = g.sent_motion(r.setpoint)
+            meter.add(t, yaw_rate, speed, r.step.gamma_dot, g.params.gamma_dot_d_m_s)
     t_a, e_a = np.array(t_s), np.array(error_m)
     late = e_a[t_a >= duration_s - RMS_LAST_S]
     window = e_a[(t_a >= MAX_ERROR_WINDOW_S[0]) & (t_a <= MAX_ERROR_WINDOW_S[1])]
-    summary = w.engine.summary(duration_s)["failsafe_resume"]
+    full = w.engine.summary(duration_s)
+    summary = full["failsafe_resume"]
     return {
         "resumed": resumed_at_s is not None,
         "resumed_after_s": round(resumed_at_s - fault_end_s, 3) if resumed_at_s is not None else None,
@@ -137,6 +150,8 @@ def run_case(case: Case, duration_s: float = DURATION_S) -> dict[str, Any]:
         "resume_after_failsafe": case.resume,
         "failsafe_resume": {k: v for k, v in summary.items() if k != "decisions"},
         "decisions": [d["text"] for d in summary["decisions"]],
+        "coasting": full["coasting"],
+        "smoothness": meter.figures(),
     }
 
 

@@ -159,10 +159,11 @@ def _loss_mask(sc: Scenario, n: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def estimator_config(estimator: str) -> EstimatorConfig:
-    """``paper``: the filter of Sec. IV-B as the paper has it, its estimate what the law gets (no smoothing);
-    ``ct_ekf``: the daemon's pipeline with the improved filter (the CT-EKF, blended by the default ``auto``)."""
+    """``paper``: the filter of Sec. IV-B as the paper has it, its estimate what the law gets (no smoothing),
+    held at its 10 s timeout (no coasting); ``ct_ekf``: the daemon's pipeline with the improved filter (the
+    CT-EKF, blended by the default ``auto``, coasting as the daemon does)."""
     if estimator == "paper":
-        return replace(EstimatorConfig(), type="paper", smoothing="none")
+        return replace(EstimatorConfig(), type="paper", smoothing="none", coast_s=0.0)
     return replace(EstimatorConfig(), type=estimator)
 
 

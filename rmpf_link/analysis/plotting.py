@@ -12,8 +12,8 @@ Figures written by :func:`plot_log` (each a PNG in the output directory; ``rmpf-
 - ``path_progress.png``: γ̇ and g_err of (5)/(20);
 - ``state.png``: the daemon's state (a step plot) and the target link's counters.
 
-Time plots shade the states in which the daemon does not stream (grey) and ``TARGET_LOST``
-(orange: streaming on the fallback). The truth file (default ``LOGDIR/truth.jsonl`` if
+Time plots shade the states in which the daemon does not stream (grey), ``TARGET_LOST``
+(orange: streaming on the fallback) and ``COASTING`` (cyan: streaming on the prediction). The truth file (default ``LOGDIR/truth.jsonl`` if
 present; :func:`~rmpf_link.analysis.series.read_truth`) is skipped if absent or unreadable.
 
 The drawing functions take a matplotlib ``Axes`` and arrays so the lockstep experiments reuse
@@ -46,8 +46,12 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-STATE_ORDER = ("DISCONNECTED", "STANDBY", "HOLDING", "TARGET_LOST", "ENGAGED")
-_SHADE = {"off": ("0.6", 0.25, "not streaming"), "TARGET_LOST": ("tab:orange", 0.2, "TARGET_LOST (fallback)")}
+STATE_ORDER = ("DISCONNECTED", "STANDBY", "HOLDING", "TARGET_LOST", "COASTING", "ENGAGED")
+_SHADE = {
+    "off": ("0.6", 0.25, "not streaming"),
+    "TARGET_LOST": ("tab:orange", 0.2, "TARGET_LOST (fallback)"),
+    "COASTING": ("tab:cyan", 0.15, "COASTING (prediction)"),
+}
 _AXIS_NAMES = ("N", "E", "D")
 
 
@@ -55,10 +59,10 @@ _AXIS_NAMES = ("N", "E", "D")
 
 
 def shade_states(ax: Axes, t_s: np.ndarray, states: Sequence[str]) -> None:
-    """Grey bands where the daemon does not stream, orange where it streams on the fallback."""
+    """Grey bands where the daemon does not stream, orange where it streams on the fallback, cyan on the prediction."""
     labelled: set[str] = set()
     for start, end, state in state_spans(t_s, states):
-        key = None if state == "ENGAGED" else ("TARGET_LOST" if state == "TARGET_LOST" else "off")
+        key = None if state == "ENGAGED" else (state if state in ("TARGET_LOST", "COASTING") else "off")
         if key is None or end <= start:
             continue
         color, alpha, label = _SHADE[key]

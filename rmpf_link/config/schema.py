@@ -201,21 +201,25 @@ class PathConfig:
 
 @dataclass(frozen=True)
 class FeedDefaults:
-    """What ``estimator.timeout_s`` and ``target_link.max_age_s`` are when left unset, per target feed."""
+    """What ``estimator.timeout_s``, ``estimator.coast_s`` and ``target_link.max_age_s`` are when left unset, per target feed."""
 
-    timeout_s: float  # estimator: no sample for this long -> the target is lost (held)
+    timeout_s: float  # estimator: no sample for this long -> the target is missing (the paper's fallback would hold it)
     max_age_s: float  # intake: a sample older than this on arrival is stale
+    coast_s: float  # estimator: past the timeout, the prediction is followed this much longer at most (coasting)
 
 
 FEED_DEFAULTS: dict[str, FeedDefaults] = {
-    "rmpf": FeedDefaults(10.0, 2.0),  # our wire format at ~1 Hz: the paper's 10 s timeout
-    "mavlink": FeedDefaults(10.0, 2.0),  # FOLLOW_TARGET / GLOBAL_POSITION_INT at ~1 Hz
+    # ~1 Hz feeds: the paper's 10 s timeout, then up to 50 s of coasting (a minute after the last fix in all;
+    # the CT-EKF's prediction of the paper's loiter is 1.4 m off after 60 s, its predicted std 2.6 m)
+    "rmpf": FeedDefaults(10.0, 2.0, 50.0),  # our wire format at ~1 Hz
+    "mavlink": FeedDefaults(10.0, 2.0, 50.0),  # FOLLOW_TARGET / GLOBAL_POSITION_INT at ~1 Hz
     # AIS: Class A reports every 2-10 s underway, Class B every 30 s; 65 s tolerates one lost
     # Class B report (or six lost Class A ones); the report time is rebuilt from a UTC second
-    # and shore / network receivers add seconds of delay, hence 5 s (docs/marine.md)
-    "ais": FeedDefaults(65.0, 5.0),
-    "nmea": FeedDefaults(10.0, 2.0),  # a GPS's GGA/RMC at 1 Hz or faster
-    "imc": FeedDefaults(10.0, 2.0),  # an IMC system's EstimatedState / RemoteState (DUNE over UDP: 2 Hz by default)
+    # and shore / network receivers add seconds of delay, hence 5 s (docs/marine.md); coasting
+    # up to 60 s more (in practice estimator.coast_max_pos_std_m ends it first)
+    "ais": FeedDefaults(65.0, 5.0, 60.0),
+    "nmea": FeedDefaults(10.0, 2.0, 50.0),  # a GPS's GGA/RMC at 1 Hz or faster
+    "imc": FeedDefaults(10.0, 2.0, 50.0),  # an IMC system's EstimatedState / RemoteState (DUNE over UDP: 2 Hz by default)
 }
 """Per-feed defaults (the feed is the target URI's, :attr:`rmpf_link.codec.target_uri.TargetUri.feed`)."""
 
@@ -225,18 +229,28 @@ FEED_DEFAULTS: dict[str, FeedDefaults] = {
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    """Target estimator (Sec. IV-B). ``paper``: linear CV Kalman filter; ``ct_ekf``: turning targets."""
+    """Target estimator (Sec. IV-B). ``ct_ekf`` (the default): the IMM of coordinated-turn EKFs for turning
+    targets; ``paper``: the paper's linear CV Kalman filter. Coasting (``coast_s``, ``coast_max_pos_std_m``):
+    :mod:`rmpf_link.estimation.coasting`."""
 
-    type: Literal["paper", "ct_ekf"] = "paper"
-    process_var_pos: float = 0.1  # (m/s^2)^2, white acceleration per linear axis
+    type: Literal["paper", "ct_ekf"] = "ct_ekf"
+    process_var_pos: float = 0.1  # (m/s^2)^2, white acceleration per horizontal axis (the paper filter)
     process_var_heading: float = 1e-4  # (rad/s^2)^2
+    # (m/s^2)^2, white acceleration of the depth filter [z, v_z] (both estimators): a target that holds or slowly
+    # changes its depth; the horizontal 0.1 there made the depth estimate 0.25 m RMS from 0.32 m noise at 1 Hz
+    process_var_depth: float = 1e-3
     meas_var_pos_m2: float = 0.1
     meas_var_heading_rad2: float = 1e-4
     init_std_pos_m: float = 2.0
     init_std_heading_rad: float = 1.0
     init_std_vel_m_s: float = 0.1
     init_std_yaw_rate_rad_s: float = 0.1
-    timeout_s: float | None = None  # then: held at the last received pose, zero velocities; None: the feed's default
+    timeout_s: float | None = None  # no fix for this long: the target is missing (coasting, then held); None: the feed's default
+    # past the timeout the law keeps following the prediction (coasting) for up to coast_s more, while its position
+    # std (worst direction) stays <= coast_max_pos_std_m; then the paper's fallback: held at the last received pose,
+    # zero velocities. coast_s 0: the paper's fallback at the timeout. None: the feed's default
+    coast_s: float | None = None
+    coast_max_pos_std_m: float = 3.0  # as the default safety.min_standoff_m: beyond it the stand-off cannot trust the prediction
     history_s: float = 5.0  # how late a sample may be and still be fused at its source time
     fuse_reported_velocity: bool = True  # fuse the velocity / rate of turn a feed reports (off: the paper's pose-only filter)
     meas_var_vel_m2_s2: float = 0.01  # reported ground velocity (SOG/COG, wire velocity), per axis
@@ -269,6 +283,7 @@ class EstimatorConfig:
             "ct_init_std_speed_m_s",
             "process_var_pos",
             "process_var_heading",
+            "process_var_depth",
             "meas_var_pos_m2",
             "meas_var_heading_rad2",
             "init_std_pos_m",
@@ -282,6 +297,9 @@ class EstimatorConfig:
             positive(name, getattr(self, name))
         if self.timeout_s is not None:
             positive("timeout_s", self.timeout_s)
+        if self.coast_s is not None:
+            non_negative("coast_s", self.coast_s)
+        positive("coast_max_pos_std_m", self.coast_max_pos_std_m)
         non_negative("history_s", self.history_s)
         non_negative("ct_current_psd_m2_s3", self.ct_current_psd_m2_s3)
         non_negative("ct_init_std_current_m_s", self.ct_init_std_current_m_s)
@@ -300,6 +318,10 @@ class EstimatorConfig:
     def timeout_for(self, feed: str) -> float:
         """``timeout_s``, or the feed's default (:data:`FEED_DEFAULTS`) when it is unset."""
         return self.timeout_s if self.timeout_s is not None else FEED_DEFAULTS[feed].timeout_s
+
+    def coast_for(self, feed: str) -> float:
+        """``coast_s``, or the feed's default (:data:`FEED_DEFAULTS`) when it is unset."""
+        return self.coast_s if self.coast_s is not None else FEED_DEFAULTS[feed].coast_s
 
 
 # ----------------------------------------------------------------------------- links
@@ -505,7 +527,7 @@ class Config:
         feed = self.target_link.feed
         return replace(
             self,
-            estimator=replace(self.estimator, timeout_s=self.estimator.timeout_for(feed)),
+            estimator=replace(self.estimator, timeout_s=self.estimator.timeout_for(feed), coast_s=self.estimator.coast_for(feed)),
             target_link=replace(self.target_link, max_age_s=self.target_link.max_age_for(feed)),
         )
 

@@ -1,12 +1,14 @@
 """estimation: the target's pose and velocities from noisy, late or missing samples (Sec. IV-B).
 
 The paper's constant-velocity Kalman filter (``paper_kf``) and an IMM of coordinated-turn EKFs
-for turning targets (``ct_ekf``), on shared Kalman equations, history and timeout handling
-(``base``) and types (``types``). Both share one interface
+for turning targets (``ct_ekf``, the daemon's default), on shared Kalman equations, history and
+timeout handling (``base``), the coast rule (``coasting``), what the law sees (``smoothing``) and
+types (``types``). Both share one interface
 (:class:`~rmpf_link.estimation.types.TargetEstimator`): ``predict(t)`` every control tick,
 ``update(meas)`` when a pose sample arrives (fused at its source time, late or not),
-``estimate(t)`` with the timeout fallback (the paper's 10 s; per feed, see
-:data:`rmpf_link.config.schema.FEED_DEFAULTS`), ``counters``, ``reset()``, ``translate(d)``. A
+``estimate(t)`` with the coast rule and the timeout fallback (the paper's 10 s, then coasting on
+the prediction; per feed, see :data:`rmpf_link.config.schema.FEED_DEFAULTS`), ``counters``,
+``reset()``, ``translate(d)``. A
 sample's reported velocity and rate of turn are fused when present (course and heading are
 separate states in both filters). Pure: time is
 an argument, nothing here reads a clock or touches I/O. It may import :mod:`rmpf_link.model`

@@ -21,15 +21,20 @@ Sample handling (:class:`HistoryEstimator`), the same for both filters:
   the on-time arrival exactly; older than the history: ``TOO_OLD``;
 * a sample ahead of the estimator's time: predict to ``t_meas``, update; the estimator's time
   is then ``t_meas`` and earlier ``predict`` calls are no-ops (never predicts backwards);
-* timeout: once ``t - t_last > timeout_s`` (``t_last`` = source time of the last fused
-  sample) :meth:`estimate` returns status ``"lost"``: the last received pose *as measured*,
-  zero velocity and yaw rate (the paper's fallback, Sec. IV-B); one outage counts one timeout.
-  The filter is not propagated while lost. The first sample after a gap longer than the timeout
-  re-initialises the filter (``REACQUIRED``): after the outage the prediction is the state
-  extrapolated blind for more than ``timeout_s`` (the velocity of a turning target is
-  wrong by then, and for the CT-EKF a linearisation far from the truth risks divergence),
-  while the controller has been seeing the held pose; restarting from the measurement gives
-  the same well-understood transient as at start-up.
+* timeout and coasting (:mod:`rmpf_link.estimation.coasting`): once ``t - t_last > timeout_s``
+  (``t_last`` = source time of the last fused sample) the prediction is still followed for up
+  to ``coast_s`` more (status ``"coasting"``) while its position uncertainty stays within
+  ``coast_max_pos_std_m``; then :meth:`estimate` returns status ``"lost"``: the last received
+  pose *as measured*, zero velocity and yaw rate (the paper's fallback, Sec. IV-B), latched
+  (the filter is not propagated any more). One outage past the timeout counts one timeout. A
+  sample whose source time falls within the coast is fused as any other if it agrees with the
+  prediction (:func:`~rmpf_link.estimation.coasting.fix_agrees`); one that does not, and the
+  first sample after the hold, re-initialise the filter (``REACQUIRED``): the prediction is
+  then wrong, or extrapolated blind beyond what its own covariance or the coast time allows
+  (the velocity of a turning target is wrong by then, and for the CT-EKF a linearisation far
+  from the truth risks divergence), while the controller has been seeing the held pose;
+  restarting from the measurement gives the same well-understood transient as at start-up.
+  With ``coast_s = 0`` this is the paper's timeout exactly.
 
 Reported parts (beyond the paper's Sec. IV-B, which measures the pose only): a sample may carry a
 ground velocity, a rate of turn, or no heading (:class:`~rmpf_link.estimation.types.TargetMeasurement`).
@@ -49,7 +54,7 @@ its history and everything else above are unchanged. A (re-)initialisation start
 offset.
 
 Depth: a measured z (down) drives a separate 2-state constant-velocity filter ``[z, v_z]``
-(piecewise-constant white acceleration of variance ``process_var_pos``, measurement variance
+(piecewise-constant white acceleration of variance ``process_var_depth``, measurement variance
 ``meas_var_pos_m2``, initial standard deviations ``init_std_pos_m`` / ``init_std_vel_m_s``),
 started by the first sample that has a z; samples without z only predict it. z = v_z = 0
 until then.
@@ -68,6 +73,7 @@ from filterpy.kalman import predict as fp_predict
 from filterpy.kalman import update as fp_update
 
 from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.estimation.coasting import coast_status, fix_agrees
 from rmpf_link.estimation.smoothing import Blend, CorrectionBlender
 from rmpf_link.estimation.types import (
     COUNTER_NAMES,
@@ -76,6 +82,7 @@ from rmpf_link.estimation.types import (
     TargetEstimate,
     TargetMeasurement,
     UpdateResult,
+    position_std_m,
 )
 from rmpf_link.model.geometry import Array, wrap_angle_rad
 
@@ -150,7 +157,7 @@ class DepthFilter:
     """2-state constant-velocity filter ``[z, v_z]`` for the optional measured depth (z down)."""
 
     def __init__(self, cfg: EstimatorConfig) -> None:
-        self._q = cfg.process_var_pos
+        self._q = cfg.process_var_depth
         self._r_m2 = cfg.meas_var_pos_m2
         self._p0 = np.diag([cfg.init_std_pos_m**2, cfg.init_std_vel_m_s**2])
 
@@ -249,6 +256,8 @@ class HistoryEstimator:
         self.cfg = cfg
         self.model = model
         self.timeout_s = cfg.timeout_for("rmpf")  # unset: the wire format's default (the daemon sets the feed's)
+        self.coast_s = cfg.coast_for("rmpf")  # likewise
+        self.coast_max_pos_std_m = cfg.coast_max_pos_std_m
         self._depth = DepthFilter(cfg)
         self._blender = CorrectionBlender(cfg.smoothing_blend_s) if cfg.blends() else None
         self.counters: dict[str, int] = {}
@@ -270,6 +279,8 @@ class HistoryEstimator:
         self._last_meas: TargetMeasurement | None = None
         self._outage_counted = False
         self._blend: Blend | None = None  # the correction being blended in (smoothing), None: none
+        self._held_from: float | None = None  # estimator time the coast ended (the hold began), None: not held
+        self._coasted_s = 0.0  # how long the prediction has been followed past the timeout
 
     def predict(self, t_s: float) -> None:
         """Advance to ``t_s``; a time at or before the estimator's time is a no-op."""
@@ -296,8 +307,9 @@ class HistoryEstimator:
             if not self._outage_counted:
                 self.counters["timeouts"] += 1
             self._outage_counted = False
-            self._fuse(meas, initialise=True)
-            return self._count(UpdateResult.REACQUIRED, "reacquired")
+            if not (self._coasting_at(t) and self._agrees(meas)):
+                self._fuse(meas, initialise=True)
+                return self._count(UpdateResult.REACQUIRED, "reacquired")
         late = self._t is not None and t < self._t
         self._fuse(meas, initialise=False)
         return self._count(UpdateResult.FUSED_LATE, "fused_late") if late else self._count(UpdateResult.FUSED, "fused")
@@ -325,8 +337,8 @@ class HistoryEstimator:
         """The state at the estimator's time (call :meth:`predict` first), or the timeout fallback at ``t_s``.
 
         ``age_s = t_s - t_last`` (negative if ``t_s`` precedes the last sample's source time);
-        tracking: ``TargetEstimate.t_s`` is the time the state refers to (the estimator's time);
-        lost and uninitialised: the ``t_s`` asked for.
+        tracking and coasting: ``TargetEstimate.t_s`` is the time the state refers to (the
+        estimator's time); lost and uninitialised: the ``t_s`` asked for.
         """
         if self._planar is None or self._last_meas is None or self._t_fused is None:
             return TargetEstimate(
@@ -341,10 +353,15 @@ class HistoryEstimator:
             )
         age = t_s - self._t_fused
         z, vz = (float(self._depth_state[0][0]), float(self._depth_state[0][1])) if self._depth_state else (0.0, 0.0)
-        if age > self.timeout_s:
-            if not self._outage_counted:
-                self.counters["timeouts"] += 1
-                self._outage_counted = True
+        o = self.model.readout(self._planar)
+        past = age > self.timeout_s
+        status = "lost" if self._held_from is not None else coast_status(
+            age, self.timeout_s, self.coast_s, position_std_m(o.cov) if past else 0.0, self.coast_max_pos_std_m
+        )
+        if past and not self._outage_counted:
+            self.counters["timeouts"] += 1
+            self._outage_counted = True
+        if status == "lost":
             m = self._last_meas
             pos = np.array([m.pos_ned_m[0], m.pos_ned_m[1], m.pos_ned_m[2] if m.pos_ned_m.shape[0] == 3 else z])
             return TargetEstimate(
@@ -353,12 +370,13 @@ class HistoryEstimator:
                 heading_rad=wrap_angle_rad(float(m.heading_rad)),
                 vel_ned_m_s=np.zeros(3),
                 yaw_rate_rad_s=0.0,
-                cov=self.model.readout(self._planar).cov.copy(),
+                cov=o.cov.copy(),
                 status="lost",
                 age_s=float(age),
+                coasted_s=self._coasted_s,
             )
-        self._outage_counted = False
-        o = self.model.readout(self._planar)
+        if not past:
+            self._outage_counted = False
         k = self._kinematics(o, self._depth_state)
         return TargetEstimate(
             t_s=self._t_state,
@@ -367,9 +385,10 @@ class HistoryEstimator:
             vel_ned_m_s=k.vel_ned_m_s,
             yaw_rate_rad_s=k.yaw_rate_rad_s,
             cov=o.cov.copy(),
-            status="tracking",
+            status=status,
             age_s=float(age),
             smoothed=None if self._blender is None else self._blender.apply(self._blend, self._t_state, k),
+            coasted_s=age - self.timeout_s if past else 0.0,
         )
 
     # ------------------------------------------------------------------ internals
@@ -408,12 +427,38 @@ class HistoryEstimator:
         return planar, depth
 
     def _advance(self, t: float) -> None:
-        """Move the estimator's time to ``t`` (> current) and record it; not propagated while lost."""
-        if self._planar is not None and self._t_fused is not None and t - self._t_fused <= self.timeout_s:
-            self._planar, self._depth_state = self._propagate(self._planar, self._depth_state, t - self._t_state)
-            self._t_state = t
+        """Move the estimator's time to ``t`` (> current) and record it; the prediction goes on while the
+        coast rule allows (tracking, coasting), and the hold is latched once it does not."""
+        if self._planar is not None and self._t_fused is not None and self._held_from is None:
+            age = t - self._t_fused
+            if age <= self.timeout_s + self.coast_s:
+                self._planar, self._depth_state = self._propagate(self._planar, self._depth_state, t - self._t_state)
+                self._t_state = t
+            if age > self.timeout_s:
+                std = position_std_m(self.model.readout(self._planar).cov)
+                if coast_status(age, self.timeout_s, self.coast_s, std, self.coast_max_pos_std_m) == "lost":
+                    self._held_from = t
+                else:
+                    self._coasted_s = age - self.timeout_s
         self._t = t
         self._record()
+
+    def _coasting_at(self, t: float) -> bool:
+        """Whether a sample with source time ``t`` (past the timeout) falls within the coast."""
+        assert self._t_fused is not None
+        within = t - self._t_fused <= self.timeout_s + self.coast_s
+        return within and (self._held_from is None or t < self._held_from)
+
+    def _agrees(self, meas: TargetMeasurement) -> bool:
+        """Whether a fix ending a coast agrees with the prediction at its source time (:func:`fix_agrees`)."""
+        t = float(meas.t_s)
+        base = next((e for e in reversed(self._history) if e.t_s <= t), None)  # as in _fuse
+        if base is None or base.planar is None:
+            return False
+        planar, _ = self._propagate(base.planar, None, t - base.t_state_s)
+        o = self.model.readout(planar)
+        y = np.asarray(meas.pos_ned_m[:2], dtype=float) - np.array([o.north_m, o.east_m])
+        return fix_agrees(y, o.cov, self.cfg.meas_var_pos_m2)
 
     def _record(self) -> None:
         h = self._history
@@ -453,6 +498,7 @@ class HistoryEstimator:
                 depth = self._depth.initial(float(meas.pos_ned_m[2])) if depth is None else self._depth.update(depth, float(meas.pos_ned_m[2]))
         self._planar, self._depth_state, self._t_state = planar, depth, t
         self._t_fused, self._seq_fused, self._last_meas = t, meas.seq, meas
+        self._held_from, self._coasted_s = None, 0.0  # a fix: the coast is over (the replay below runs the rule again)
         self._recent_t.append(t)
         self._t = t  # the replay below brings it back to the latest tick
         self._record()

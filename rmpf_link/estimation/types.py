@@ -17,13 +17,14 @@ import numpy as np
 from rmpf_link.model.poses import TargetState
 from rmpf_link.model.geometry import Array, rot2, rot_z
 
-EstimateStatus = Literal["uninitialised", "tracking", "lost"]
+EstimateStatus = Literal["uninitialised", "tracking", "coasting", "lost"]
+"""``coasting``: fixes missing past the timeout, the prediction still followed (:mod:`rmpf_link.estimation.coasting`)."""
 
 COUNTER_NAMES = ("fused", "fused_late", "duplicates", "out_of_order", "too_old", "timeouts", "reacquired", "invalid")
 """Keys of ``TargetEstimator.counters``. Every accepted sample counts in exactly one of
 ``fused`` (on time, including the first one), ``fused_late`` or ``reacquired``; every dropped
 one in exactly one of ``duplicates``, ``out_of_order``, ``too_old`` or ``invalid``.
-``timeouts`` counts outages (once each)."""
+``timeouts`` counts outages past the timeout (once each, whether coasted through or held)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -96,6 +97,13 @@ class Kinematics(NamedTuple):
     yaw_rate_rad_s: float
 
 
+def position_std_m(cov: Array) -> float:
+    """sigma_p = sqrt(lambda_max(P_ne)): the 1-sigma position uncertainty in its worst direction, ``P_ne`` the
+    north-east block of a filter's covariance (its first two states in both filters); closed form for 2 x 2."""
+    a, b, c = float(cov[0, 0]), float(cov[0, 1]), float(cov[1, 1])
+    return math.sqrt(max(0.5 * (a + c) + math.hypot(0.5 * (a - c), b), 0.0))
+
+
 @dataclass(frozen=True, eq=False)
 class TargetEstimate:
     """The target as estimated at ``t_s``.
@@ -104,7 +112,11 @@ class TargetEstimate:
     ``cov`` is the planar filter's covariance in the estimator's own state order (see its
     module); ``age_s`` is the time since the source time of the last fused sample (``inf``
     before the first). ``status == "lost"`` is the paper's fallback: the last received pose,
-    zero velocities. These are the filter's (gating, envelope, stand-off, log).
+    zero velocities. ``status == "coasting"``: no fix for longer than the timeout, the
+    prediction still followed (:mod:`rmpf_link.estimation.coasting`); ``coasted_s`` is how long
+    it has coasted (lost: how long it coasted before the hold; 0 otherwise) and
+    :attr:`pos_std_m` the prediction's position uncertainty. These are the filter's (gating,
+    envelope, stand-off, log).
 
     ``smoothed``: what the law gets when the estimator smooths (``estimator.smoothing``,
     :mod:`rmpf_link.estimation.smoothing`: each fix's correction blended in, C1 in time) and the
@@ -120,6 +132,12 @@ class TargetEstimate:
     status: EstimateStatus
     age_s: float
     smoothed: Kinematics | None = None
+    coasted_s: float = 0.0
+
+    @property
+    def pos_std_m(self) -> float:
+        """sigma_p: the 1-sigma position uncertainty in its worst direction (:func:`position_std_m` of ``cov``)."""
+        return position_std_m(self.cov)
 
     def target_state(self, n: int) -> TargetState:
         """What the law consumes: planar (n = 2) or level 3D (n = 3) target frame; ``smoothed`` if there is one."""

@@ -201,7 +201,7 @@ class EngineBase:
             return
         t = result.transition
         lines.append(f"{t.old.value} -> {t.new.value}: {t.reason}")
-        severity: Severity = "warning" if t.new in (State.TARGET_LOST, State.HOLDING, State.DISCONNECTED) else "info"
+        severity: Severity = "warning" if t.new in (State.COASTING, State.TARGET_LOST, State.HOLDING, State.DISCONNECTED) else "info"
         messages.extend(self.operator_texts(f"RMPF {t.new.value}: {t.reason}", severity, now_unix_s))
 
     def _report_progress(self, now_unix_s: float, heard: bool, messages: list[Any], lines: list[str]) -> None:
@@ -262,6 +262,7 @@ class EngineBase:
             "target_feed": self.target_feed(),
             "target_sentences": self._sentence_counts(),
             "estimator_counters": dict(g.estimator.counters),
+            "coasting": g.coasting.summary(),
             "time_in_state_s": {k: round(v, 3) for k, v in g.time_in_state_s.items()},
             "final_state": g.state.value,
             "mpf_error_m": g.mpf_error_summary(),

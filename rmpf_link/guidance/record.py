@@ -1,6 +1,7 @@
 """The flight-log record of a guidance tick: one JSON object per tick (docs/flight-log.md).
 
-What the tick saw and did: state, the vehicle's status, the target estimate, the law's terms
+What the tick saw and did: state, the vehicle's status, the target estimate (with its position
+uncertainty and, when coasting, how long it has coasted), the law's terms
 (gamma and its rate, the errors, u before and after saturation, actuation, the sent setpoint,
 the disturbance estimates, p_d) and the intake's counters. Finite numbers are rounded to 1e-6,
 non-finite ones written as None (JSON has no NaN); nothing here reads a clock or does I/O.
@@ -51,6 +52,8 @@ def tick_record(
             "vel_ned_m_s": _vec(est.vel_ned_m_s),
             "yaw_rate_rad_s": _num(est.yaw_rate_rad_s),
             "cov_diag": _vec(np.diag(est.cov)) if est.cov.size else [],
+            "pos_std_m": _num(est.pos_std_m) if est.cov.size else None,  # the prediction's position uncertainty
+            "coasted_s": _num(est.coasted_s),  # coasting: so far; lost: before the hold (estimation/coasting.py)
         },
         "link": link,
     }

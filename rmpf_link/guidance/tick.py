@@ -29,6 +29,7 @@ from rmpf_link.control.protocol import Controller
 from rmpf_link.control.shaping import shape, shaping_params
 from rmpf_link.control.step import StepOutput
 from rmpf_link.estimation import make_estimator
+from rmpf_link.estimation.coasting import CoastTally
 from rmpf_link.estimation.types import TargetEstimate
 from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
 from rmpf_link.guidance.team import TeamMember, target_frame_position_m
@@ -66,8 +67,8 @@ class VehicleStatus:
 class TickResult:
     """What one tick decided: the state, what to stream (if anything) and why, for the loop and the log.
 
-    ``command`` is None whenever nothing may be streamed (a state other than ENGAGED or
-    TARGET_LOST, or no vehicle pose); ``step`` (the law's output: gamma, e_v, u_raw, u_sat)
+    ``command`` is None whenever nothing may be streamed (a state outside ``STREAMING_STATES``,
+    or no vehicle pose); ``step`` (the law's output: gamma, e_v, u_raw, u_sat)
     is None then too. ``estimate`` is the target estimate the tick used, whatever the state.
     A holonomic vehicle flown by its velocity (``fully_actuated``) has u = [v_N, v_E(, v_D), r]:
     the NED velocity and the heading rate of ``heading``.
@@ -137,6 +138,7 @@ class Guidance:
         self._errors: deque[tuple[float, float]] = deque()
         self.last_error_m: float | None = None
         self.smoothness = SmoothnessMeter()  # summary.json: over the engaged time after its first SUMMARY_SKIP_S
+        self.coasting = CoastTally()  # summary.json: the target's coasts (estimation/coasting.py)
         self.engaged_time_s = 0.0
 
     # ------------------------------------------------------------------ the vehicle
@@ -208,6 +210,7 @@ class Guidance:
         self._last_tick = now_s
         self.estimator.predict(now_s)
         est = self.estimator.estimate(now_s)
+        self.coasting.add(est)
         if est.status == "lost":
             self._lost_since = now_s if self._lost_since is None else self._lost_since
         else:
@@ -229,6 +232,9 @@ class Guidance:
             envelope_violation=envelope,
             unsupported=self.unsupported,
             engaging=vehicle.engaging,
+            target_age_s=est.age_s,
+            target_coasted_s=est.coasted_s,
+            target_pos_std_m=est.pos_std_m,
         )
         new_state, reason = next_state(self.state, inputs)
         transition = None

@@ -97,7 +97,7 @@ LEVEL_DEBUG, LEVEL_INFO, LEVEL_WARNING, LEVEL_ERROR, LEVEL_FATAL = 1, 2, 3, 4, 5
 LOG_STATE = "rmpf_link.state"  # a transition: "OLD -> NEW: reason"
 LOG_EVENT = "rmpf_link.event"  # any other event line of the flight log
 LOG_STATUSTEXT = "rmpf_link.statustext"  # a STATUSTEXT sent to the autopilot
-_WARNING_STATES = ("TARGET_LOST", "HOLDING", "DISCONNECTED")
+_WARNING_STATES = ("COASTING", "TARGET_LOST", "HOLDING", "DISCONNECTED")
 _TARGET_METADATA_KEYS = ("kind", "mmsi", "name", "callsign")  # the feed and, for AIS, the vessel
 
 Rgba = tuple[float, float, float, float]

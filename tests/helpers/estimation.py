@@ -69,6 +69,18 @@ def measurement(motion: Motion, t: float, rng: np.random.Generator, seq: int | N
     return TargetMeasurement(t_s=t, pos_ned_m=pos, heading_rad=heading, seq=seq)
 
 
+def warmed_up(kind: str, t_end: float = 10.0, motion: Motion = STRAIGHT, seed: int = 0, **changes: float):
+    """An estimator fed 1 Hz samples and 10 Hz predictions up to ``t_end`` (inclusive)."""
+    est = estimator(kind, **changes)
+    rng = np.random.default_rng(seed)
+    for k in range(int(round(t_end * 10)) + 1):
+        t = k / 10
+        est.predict(t)
+        if k % 10 == 0:
+            est.update(measurement(motion, t, rng))
+    return est
+
+
 @dataclass(frozen=True)
 class Errors:
     """Errors of the estimate at every prediction instant with t >= settle_s."""

@@ -87,15 +87,19 @@ def test_take_over_stops_within_one_tick_and_is_never_undone_hand_over_resumes()
     assert sent_setpoints(w, w.t_s + 5.0) > 40
 
 
-def test_target_loss_fallback_then_holding_then_recovery():
+def test_target_loss_coast_then_fallback_then_holding_then_recovery():
     w = World(cfg(safety={"hold_timeout_s": 20.0}), record=True)
     assert w.run_until(30.0, engaged)
     w.run_until(60.0)
     w.target_link_up = False
     t_cut = w.t_s
-    assert w.run_until(t_cut + 12.0, lambda w: w.state == "TARGET_LOST")
+    assert w.run_until(t_cut + 12.0, lambda w: w.state == "COASTING")
+    assert 9.0 < w.t_s - t_cut <= 11.5  # the estimator's 10 s timeout (last sample up to 1 s before the cut)
+    est = w.engine.guidance.estimator.estimate(w.t_s)
+    assert est.status == "coasting" and np.linalg.norm(est.vel_ned_m_s) > 0.5  # the prediction goes on
+    assert sent_setpoints(w, w.t_s + 5.0) > 40  # streaming on the prediction
+    assert w.run_until(t_cut + 61.5, lambda w: w.state == "TARGET_LOST")  # the coast: 50 s at most
     lost_at = w.t_s
-    assert 9.0 < lost_at - t_cut <= 11.5  # the estimator's 10 s timeout (last sample up to 1 s before the cut)
     est = w.engine.guidance.estimator.estimate(w.t_s)
     assert est.status == "lost" and np.allclose(est.vel_ned_m_s, 0.0) and est.yaw_rate_rad_s == 0.0
     assert sent_setpoints(w, w.t_s + 5.0) > 40  # still streaming on the fallback
@@ -106,7 +110,7 @@ def test_target_loss_fallback_then_holding_then_recovery():
     w.target_link_up = True
     assert w.run_until(w.t_s + 3.0, engaged)
     reasons = [line for _, line in w.log.events]
-    assert any("ENGAGED -> TARGET_LOST" in r for r in reasons)
+    assert any("ENGAGED -> COASTING" in r for r in reasons) and any("COASTING -> TARGET_LOST" in r for r in reasons)
     assert any("TARGET_LOST -> HOLDING" in r for r in reasons)
     assert any(r.startswith("HOLDING -> ENGAGED") for r in reasons)
 

@@ -7,6 +7,7 @@ import json
 
 import pytest
 
+from rmpf_link.analysis.smoothness import FIGURES
 from sim import experiment_faults as ef
 from sim import experiments
 
@@ -45,13 +46,27 @@ def test_the_default_and_a_pilots_hold_never_resume(data, name):
     assert r["rms_last_120s_m"] > 20.0  # left in HOLD, drifting with the current while the target goes on
 
 
-def test_target_blackout_is_reported(data):
-    """Issue 25 item 2 (coasting through a blackout) is another package's: until it lands the row is
-    reported with today's behaviour (TARGET_LOST after the 10 s timeout, the path held)."""
+def test_target_blackout_is_coasted_through(data):
+    """Issue 25 item 2: 30 s without a target fix, the default estimator's prediction followed (COASTING from the
+    10 s timeout, never TARGET_LOST), within 5 m of the true path throughout (measured 0.27 m)."""
     r = data["results"]["target_blackout_30s"]
     assert r["fault"] == {"kind": "target_blackout", "from_s": 150.0, "to_s": 180.0}
-    assert not r["resumed"] and r["max_error_m"] is not None and r["rms_last_120s_m"] is not None
-    assert r["final_state"] == "ENGAGED"
+    assert data["passed"]["target_blackout_30s"]
+    assert r["max_error_m"] <= 1.0 and "TARGET_LOST" not in r["states_seen"] and "COASTING" in r["states_seen"]
+    assert not r["resumed"] and r["final_state"] == "ENGAGED" and r["rms_last_120s_m"] <= 0.5
+    c = r["coasting"]
+    assert c["coasts"] == 1 and c["held"] == 0
+    assert 19.0 <= c["time_s"] <= 22.0  # the 30 s silence (between the fixes on either side) less the 10 s timeout
+    assert 0.0 < c["max_pos_std_m"] <= 1.0
+
+
+def test_every_case_reports_the_smoothness_of_what_it_sent(data):
+    """Issue 24 item 6: the figures of rmpf_link.analysis.smoothness after 120 s, per case."""
+    for name, r in data["results"].items():
+        assert set(r["smoothness"]) == set(FIGURES), name
+    s = data["results"]["target_blackout_30s"]["smoothness"]  # streamed throughout: the coast does not jerk the commands
+    assert s["gamma_dot_negative_fraction"] <= 0.01 and s["speed_step_p99_m_s"] <= 0.15 and s["yaw_rate_step_p99_rad_s"] <= 0.1
+    assert data["results"]["gps_failsafe_default"]["smoothness"]["progress_ratio"] is not None  # streamed 120-150 s
 
 
 def test_cli_refuses_a_run_too_short_for_its_windows(capsys):

@@ -1,10 +1,10 @@
 """``rmpf-sim experiment smoothness`` (sim/experiment_smoothness.py): every plant, the JSON, the infeasible ROV.
 
-The whole experiment (600 s a plant, scored from 120 s; ~25 s on two cores). What the shaping and the steady-progress rule
-guarantee by construction is checked on every plant: gamma_dot never backwards, the command
-steps within their goals, progress near gamma_dot_d. The RMS error and the sign flips of the
-yaw rate depend on the target estimate's noise (the default paper filter's velocity error goes
-straight into the law's yaw rate): the full-length figures are in docs/paper.md.
+The whole experiment (600 s a plant, scored from 120 s; ~80 s on two shared cores). Every goal of issue 24 is
+asserted on every plant with the defaults: what the shaping and the steady-progress rule guarantee by construction
+(gamma_dot never backwards, the command steps, progress near gamma_dot_d) and what depends on the target estimate
+(the RMS error and the yaw rate's sign flips: the default CT-EKF's estimate, blended across fixes, barely steps; the
+ROV's depth comes from the depth filter, estimator.process_var_depth). The paper filter's figures are in docs/paper.md.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ EXPECTED_STEERING = {"boat": "rudder", "skid_rover": "pivot", "ackermann_rover":
 
 
 def test_every_plant_runs_with_its_steering_and_law(data):
-    assert set(data["results"]) == set(PLANTS) and data["score_from_s"] == 120.0 and data["estimator"] == "paper"
+    assert set(data["results"]) == set(PLANTS) and data["score_from_s"] == 120.0 and data["estimator"] == "ct_ekf"
     for plant, r in data["results"].items():
         assert set(GOALS) <= set(r)
         assert r["steering"] == EXPECTED_STEERING[plant] and r["fully_actuated"] is (EXPECTED_STEERING[plant] == "holonomic")
@@ -38,12 +38,16 @@ def test_every_plant_runs_with_its_steering_and_law(data):
 
 
 @pytest.mark.parametrize("plant", PLANTS)
-def test_what_the_daemon_guarantees_holds_on_every_plant(data, plant):
+def test_every_goal_holds_on_every_plant(data, plant):
+    """Issue 24's Done-when, with the defaults: every figure of every plant within its goal."""
     r = data["results"][plant]
+    assert r["rms_error_m"] <= GOALS["rms_error_m"][1]
     assert r["gamma_dot_negative_fraction"] <= GOALS["gamma_dot_negative_fraction"][1]
     assert r["progress_ratio"] >= GOALS["progress_ratio"][1]
+    assert r["yaw_rate_sign_flips_per_s"] <= GOALS["yaw_rate_sign_flips_per_s"][1]
     assert r["yaw_rate_step_p99_rad_s"] <= GOALS["yaw_rate_step_p99_rad_s"][1]
     assert r["speed_step_p99_m_s"] <= GOALS["speed_step_p99_m_s"][1]
+    assert data["passed"][plant] is True
 
 
 def test_the_infeasible_rov_warns_and_the_lowered_one_progresses(data):
@@ -54,12 +58,17 @@ def test_the_infeasible_rov_warns_and_the_lowered_one_progresses(data):
     assert inf["lowered_progress_ok"] is True and low["progress_ratio"] >= 0.95
 
 
-def test_the_estimator_can_be_chosen_for_every_run(tmp_path):
-    """``--estimator ct_ekf``: the improved estimator (blended across fixes) on every plant (shortened)."""
-    out = tmp_path / "ct.json"
-    assert sim_main(["experiment", "smoothness", "--estimator", "ct_ekf", "--duration", "200", "--jobs", "2", "--json", str(out)]) == 0
-    d = json.loads(out.read_text())
-    assert d["estimator"] == "ct_ekf" and d["duration_s"] == 200.0
+def test_the_default_ct_ekf_barely_steps(data):
     for plant in ("boat", "px4_copter"):  # the CT-EKF's estimate barely steps: no flips, steps far inside the goals
-        r = d["results"][plant]
+        r = data["results"][plant]
         assert r["yaw_rate_sign_flips_per_s"] <= 0.2 and r["yaw_rate_step_p99_rad_s"] <= 0.05 and r["rms_error_m"] < 0.35
+
+
+def test_the_estimator_can_be_chosen_for_every_run(tmp_path):
+    """``--estimator paper``: the paper's filter on every plant (shortened)."""
+    out = tmp_path / "paper.json"
+    assert sim_main(["experiment", "smoothness", "--estimator", "paper", "--duration", "200", "--jobs", "2", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["estimator"] == "paper" and d["duration_s"] == 200.0
+    for r in d["results"].values():
+        assert r["final_state"] == "ENGAGED" and r["rms_error_m"] < 0.6

@@ -139,16 +139,19 @@ def test_reboot_is_detected_and_never_rearmed_by_the_daemon(flying, down_s):
 # ----------------------------------------------------------------------------- pilot
 
 
-def test_take_over_while_target_lost_then_hand_over_then_disarm(flying):
-    w = flying
+@pytest.mark.parametrize("coast_s, silent_state", [(None, "COASTING"), (0.0, "TARGET_LOST")])
+def test_take_over_while_target_silent_then_hand_over_then_disarm(coast_s, silent_state):
+    """A take-over while the target is silent: coasting on its prediction (the default), or on the paper's fallback."""
+    w = world(config(estimator={"coast_s": coast_s}))
+    w.run_until(40.0)
     requests = w.engine.engage_requests_sent  # the start-up ones
     w.target_link_up = False
-    assert until(w, state_is("TARGET_LOST"), 12.0)
-    w.pilot_set_mode(HOLD)  # take-over during the fallback
+    assert until(w, state_is(silent_state), 12.0)
+    w.pilot_set_mode(HOLD)  # take-over while the target is silent
     t_take = w.t_s
     dt = until(w, state_is("STANDBY"), 2.0)
     assert dt <= 1.0 + 1e-9  # the next heartbeat; setpoints meanwhile are ignored outside GUIDED
-    assert transitions(w)[-1][1] == "TARGET_LOST -> STANDBY: vehicle not in the guided mode"
+    assert transitions(w)[-1][1] == f"{silent_state} -> STANDBY: vehicle not in the guided mode"
     assert "RMPF STANDBY: vehicle not in the guided mode" in [x for _, _, x in sent_texts(w, t_take)]
     ignored = w.vehicle.autopilot.counters["setpoints_ignored"]
     assert ignored <= 10
@@ -170,15 +173,16 @@ def test_take_over_while_target_lost_then_hand_over_then_disarm(flying):
 
 
 def test_guided_timeout_interplay_holding_lets_the_autopilot_hold_then_resumes():
-    """TARGET_LOST streams (no autopilot timeout); HOLDING stops, so GUID_TIMEOUT stops the boat; the
-    first setpoint after it is taken without a mode change."""
+    """COASTING and TARGET_LOST stream (no autopilot timeout); HOLDING stops, so GUID_TIMEOUT stops the boat;
+    the first setpoint after it is taken without a mode change."""
     w = world(config(safety={"hold_timeout_s": 10.0}))
     w.run_until(40.0)
     w.target_link_up = False
-    assert until(w, state_is("TARGET_LOST"), 12.0)
+    assert until(w, state_is("COASTING"), 12.0)
+    assert until(w, state_is("TARGET_LOST"), w.cfg.estimator.coast_for("rmpf") + 0.2)
     ap = w.vehicle.autopilot
     assert until(w, state_is("HOLDING"), 11.0) == pytest.approx(10.0, abs=0.11)
-    assert ap.counters["guided_timeouts"] == 0  # the fallback kept the stream alive
+    assert ap.counters["guided_timeouts"] == 0  # the coast and the fallback kept the stream alive
     t_hold = w.t_s
     w.run_until(t_hold + 10.0)
     assert ap.counters["guided_timeouts"] == 1 and ap.guided_submode == "loiter"

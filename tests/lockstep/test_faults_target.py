@@ -27,6 +27,7 @@ BOAT = {
     "controller": {"limits": {"speed_min_m_s": 0.3}},
 }
 WARNING = mav.MAV_SEVERITY_WARNING
+COAST_TEXT = "RMPF COASTING: no target fix for 10 s: following its prediction"
 LOST_TEXT = "RMPF TARGET_LOST: target timed out: holding it at its last received pose"
 TRACK_ERR_M = 3.0  # "back on the path": the nominal run stays within ~1.5 m rms, 4.4 m peak
 
@@ -121,12 +122,12 @@ def rms(xs: list[float]) -> float:
     [
         ({"loss_rate": 0.0}, 3.0),
         ({"loss_rate": 0.5}, 3.0),
-        ({"loss_rate": 0.9}, None),  # mean gap 10 s = the estimator timeout: fallback episodes
+        ({"loss_rate": 0.9}, None),  # mean gap 10 s = the estimator timeout: coasting episodes
         ({"loss_model": "gilbert_elliott", "loss_rate": 0.5, "mean_burst_length": 8.0}, None),
     ],
     ids=["loss0", "loss50", "loss90", "bursts50x8"],
 )
-def test_random_and_bursty_loss_is_counted_and_fails_over_to_the_fallback(channel, max_rms_m):
+def test_random_and_bursty_loss_is_counted_and_coasted_through(channel, max_rms_m):
     w = world(config(target_sim={"seed": 3, "channel": channel}))
     rows = run_ticks(w, 200.0)
     g, ch = w.engine.guidance, w.target.counters
@@ -136,23 +137,28 @@ def test_random_and_bursty_loss_is_counted_and_fails_over_to_the_fallback(channe
     assert g.intake.lost_seq == sum(b - a - 1 for a, b in zip(seqs, seqs[1:]))
     assert g.intake.lost_seq == ch.lost - seqs[0] - (ch.offered - 1 - seqs[-1])  # minus leading/trailing losses
     assert g.intake.rejected_total == 0
-    # it never stops streaming once engaged: a lost target is flown on the paper's fallback
+    # it never stops streaming once engaged: a gap past the timeout is coasted through on the prediction, or, where
+    # the prediction is not trusted (the first seconds after a lone sample: std > 3 m), flown on the fallback
     t_eng = first_time(rows, lambda r: r.state == "ENGAGED")
-    assert {r.state for r in rows if r.t_s > t_eng} <= {"ENGAGED", "TARGET_LOST"}
+    assert {r.state for r in rows if r.t_s > t_eng} <= {"ENGAGED", "COASTING", "TARGET_LOST"}
     assert w.vehicle.autopilot.counters["guided_timeouts"] == 0
     # each timeout is logged and sent, and ends on the tick of the first sample after it
-    lost = [(t, x) for t, x in transitions(w) if "-> TARGET_LOST" in x]
-    back = [(t, x) for t, x in transitions(w) if x == "TARGET_LOST -> ENGAGED: target re-acquired"]
-    assert len(lost) == g.estimator.counters["timeouts"] and len(back) >= len(lost) - 1
-    assert sum(1 for _, sev, x in sent_texts(w) if x == LOST_TEXT and sev == WARNING) == len(lost)
+    coasts = [(t, x) for t, x in transitions(w) if x.startswith("ENGAGED -> COASTING: no target fix for 10 s")]
+    lost = [(t, x) for t, x in transitions(w) if x == "ENGAGED -> TARGET_LOST: target timed out: holding it at its last received pose"]
+    back = [(t, x) for t, x in transitions(w) if x.endswith("-> ENGAGED: target re-acquired")]
+    assert len(coasts) + len(lost) == g.estimator.counters["timeouts"] and len(back) >= len(coasts) + len(lost) - 1
+    assert len(coasts) == g.coasting.coasts and g.coasting.held == 0
+    warned = [x for _, sev, x in sent_texts(w) if sev == WARNING and (x.startswith(COAST_TEXT) or x == LOST_TEXT)]
+    assert len(warned) == len(coasts) + len(lost)
+    assert g.estimator.counters["reacquired"] == len(lost)  # every fix ending a coast agreed with the prediction
     arrivals = [t for t, v in w.engine.verdicts if v.measurement is not None]
     for t_back, _ in back:
         assert min(abs(t_back - a) for a in arrivals) <= 0.1 + 1e-9
     if max_rms_m is not None:
-        assert rms([r.err_m for r in rows if r.t_s >= 60.0]) < max_rms_m
+        assert rms([r.err_m for r in rows if r.t_s >= 60.0]) < max_rms_m and not lost
     else:
-        assert lost  # the seeded runs do see gaps longer than the 10 s timeout
-    print(f"{channel}: {len(lost)} timeouts, lost_seq {g.intake.lost_seq}, "
+        assert coasts  # the seeded runs do see gaps longer than the 10 s timeout
+    print(f"{channel}: {len(coasts)} coasts ({g.coasting.time_s:.1f} s), {len(lost)} held, lost_seq {g.intake.lost_seq}, "
           f"rms true error after 60 s {rms([r.err_m for r in rows if r.t_s >= 60.0]):.2f} m")
     assert_setpoints_within_limits(w)
 
@@ -160,34 +166,51 @@ def test_random_and_bursty_loss_is_counted_and_fails_over_to_the_fallback(channe
 # ----------------------------------------------------------------------------- outages
 
 
-@pytest.mark.parametrize("outage_s", [30.0, 120.0, 600.0])
-def test_outage_fallback_then_holding_then_recovery(outage_s):
+@pytest.mark.parametrize("outage_s", [30.0, 90.0, 600.0])
+def test_outage_coast_then_fallback_then_holding_then_recovery(outage_s):
+    """The defaults: COASTING 10 s after the last sample (the timeout), TARGET_LOST when the coast rule stops trusting
+    the prediction (50 s more at most), HOLDING hold_timeout_s (60 s) after that; back on the first sample."""
     start = 40.0
     w = world(config(target_sim={"channel": {"outages_s": [[start, outage_s]]}}))
     rows = run_ticks(w, start + outage_s + 60.0)
     g, ap = w.engine.guidance, w.vehicle.autopilot
     last_before = max(t for t, v in w.engine.verdicts if t < start + outage_s)
-    # the estimator's timeout (10 s after the last sample) -> TARGET_LOST, on the next tick
-    t_lost = first_time(rows, lambda r: r.state == "TARGET_LOST")
-    assert 10.0 <= t_lost - last_before <= 10.0 + 0.1 + 1e-9
-    assert (t_lost, "ENGAGED -> TARGET_LOST: target timed out: holding it at its last received pose") in transitions(w)
-    assert (t_lost, WARNING, LOST_TEXT) in sent_texts(w)
+    # the estimator's timeout (10 s after the last sample) -> COASTING, on the next tick
+    t_coast = first_time(rows, lambda r: r.state == "COASTING")
+    assert 10.0 <= t_coast - last_before <= 10.0 + 0.1 + 1e-9
+    coast_line = next(x for t, x in transitions(w) if t == t_coast)
+    assert coast_line.startswith("ENGAGED -> COASTING: no target fix for 10 s: following its prediction (position std ")
+    assert any(t == t_coast and sev == WARNING and x.startswith(COAST_TEXT) for t, sev, x in sent_texts(w))
+    lost = [r for r in rows if r.state == "TARGET_LOST"]
     hold = [r for r in rows if r.state == "HOLDING"]
-    if outage_s - 10.0 < w.cfg.safety.hold_timeout_s:
-        assert not hold and ap.counters["guided_timeouts"] == 0  # streaming the fallback all along
+    coast_limit_s = w.cfg.estimator.coast_for("rmpf")
+    if outage_s <= 10.0 + coast_limit_s:
+        assert not lost and not hold and ap.counters["guided_timeouts"] == 0  # coasted through
+        assert g.estimator.counters["reacquired"] == 0
     else:
-        # hold_timeout_s (60 s) later: HOLDING, streaming stops, the autopilot's GUID_TIMEOUT holds station
-        t_hold = hold[0].t_s
-        assert t_hold - t_lost == pytest.approx(w.cfg.safety.hold_timeout_s, abs=0.11)
-        assert (t_hold, WARNING, "RMPF HOLDING: target lost for 60 s more than the estimator timeout") in sent_texts(w)
-        assert ap.counters["guided_timeouts"] == 1
-        t_text = next(t for t, x in w.log.statustexts if x == "target not received last 3secs, stopping")
-        last_setpoint = t_hold - 1.0 / w.cfg.daemon.rate_hz  # the tick before HOLDING
-        assert 3.0 < t_text - last_setpoint <= 3.0 + 0.03
-        # while holding the boat keeps station near where it stopped (current 0.14 m/s)
-        held = [p for t, p, _ in w.log.truth if t_hold + 15.0 <= t <= start + outage_s]
-        drift = max(math.dist(p[:2], held[0][:2]) for p in held)
-        assert drift < 2.0 * w.cfg.vehicle_sim.loiter_radius_m + 1.0
+        # the coast ends within 50 s (the coast time, or sooner if the prediction's std passes 3 m): the fallback
+        t_lost = lost[0].t_s
+        assert t_lost - t_coast <= coast_limit_s + 0.1 + 1e-9
+        lost_line = next(x for t, x in transitions(w) if t == t_lost)
+        assert lost_line.startswith("COASTING -> TARGET_LOST: coasted ") and lost_line.endswith(
+            "holding the target at its last received pose"
+        )
+        assert g.coasting.held == 1 and g.estimator.counters["reacquired"] == 1
+        if outage_s - (t_lost - last_before) < w.cfg.safety.hold_timeout_s:
+            assert not hold and ap.counters["guided_timeouts"] == 0  # streaming the fallback all along
+        else:
+            # hold_timeout_s (60 s) later: HOLDING, streaming stops, the autopilot's GUID_TIMEOUT holds station
+            t_hold = hold[0].t_s
+            assert t_hold - t_lost == pytest.approx(w.cfg.safety.hold_timeout_s, abs=0.11)
+            assert (t_hold, WARNING, "RMPF HOLDING: target lost for 60 s more than the estimator timeout") in sent_texts(w)
+            assert ap.counters["guided_timeouts"] == 1
+            t_text = next(t for t, x in w.log.statustexts if x == "target not received last 3secs, stopping")
+            last_setpoint = t_hold - 1.0 / w.cfg.daemon.rate_hz  # the tick before HOLDING
+            assert 3.0 < t_text - last_setpoint <= 3.0 + 0.03
+            # while holding the boat keeps station near where it stopped (current 0.14 m/s)
+            held = [p for t, p, _ in w.log.truth if t_hold + 15.0 <= t <= start + outage_s]
+            drift = max(math.dist(p[:2], held[0][:2]) for p in held)
+            assert drift < 2.0 * w.cfg.vehicle_sim.loiter_radius_m + 1.0
     # recovery: ENGAGED on the tick of the first sample after the outage, then back on the path
     t_first = min(t for t, v in w.engine.verdicts if t >= start + outage_s)
     t_back = first_time(rows, lambda r: r.state == "ENGAGED", after_s=start + outage_s)
@@ -195,9 +218,10 @@ def test_outage_fallback_then_holding_then_recovery(outage_s):
     assert transitions(w, t_back)[0][1].endswith("-> ENGAGED: target re-acquired")
     t_ok = first_time(rows, lambda r: r.err_m < TRACK_ERR_M, after_s=t_back)
     assert t_ok - t_back < 60.0
-    print(f"outage {outage_s:g} s: re-acquired {t_back - t_first:.2f} s after the first sample, "
-          f"error < {TRACK_ERR_M} m after {t_ok - t_back:.1f} s")
-    assert g.estimator.counters["timeouts"] == 1 and g.estimator.counters["reacquired"] == 1
+    print(f"outage {outage_s:g} s: coasted {g.coasting.longest_s:.1f} s (std up to {g.coasting.max_pos_std_m:.2f} m), "
+          f"re-acquired {t_back - t_first:.2f} s after the first sample, error < {TRACK_ERR_M} m after {t_ok - t_back:.1f} s, "
+          f"max true error during the outage {max(r.err_m for r in rows if start <= r.t_s <= start + outage_s):.1f} m")
+    assert g.estimator.counters["timeouts"] == 1
     assert g.intake.lost_seq == int(outage_s)  # 1 Hz samples
     assert_setpoints_within_limits(w)
 
@@ -337,11 +361,13 @@ def test_teleporting_target_is_gated_until_it_could_have_got_there():
     moved = float(jumps[0][1].detail.split()[1])  # "moved 199.5 m in 1.00 s (gate 15.0 m)"
     assert moved == pytest.approx(jump_m, abs=2.0) and jumps[0][1].detail.endswith("in 1.00 s (gate 15.0 m)")
     assert any(x.startswith("RMPF target rejected: implausible_jump") for _, _, x in sent_texts(w))
-    # meanwhile: fallback at the last plausible pose, then re-acquired and followed to its new place
-    t_lost = first_time(rows, lambda r: r.state == "TARGET_LOST")
-    assert t_lost == pytest.approx(t_last_ok + 10.0, abs=0.11)
-    t_back = first_time(rows, lambda r: r.state == "ENGAGED", after_s=t_lost)
+    # meanwhile: coasting on the prediction from the timeout, then re-acquired where the target now is (the fix
+    # disagrees with the prediction: the filter restarts there) and followed to its new place
+    t_coast = first_time(rows, lambda r: r.state == "COASTING")
+    assert t_coast == pytest.approx(t_last_ok + 10.0, abs=0.11)
+    t_back = first_time(rows, lambda r: r.state == "ENGAGED", after_s=t_coast)
     assert t_back == pytest.approx(t_again, abs=0.11)
+    assert w.engine.guidance.estimator.counters["reacquired"] == 1
     t_ok = first_time(rows, lambda r: r.err_m < TRACK_ERR_M, after_s=t_back)
     print(f"teleport {jump_m:g} m: re-acquired after {t_again - t_jump:.0f} s, on the path {t_ok - t_back:.0f} s later")
     assert t_ok - t_back < 120.0

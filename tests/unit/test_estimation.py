@@ -46,6 +46,7 @@ from tests.helpers.estimation import (
     estimator,
     measurement,
     track,
+    warmed_up,
 )
 
 
@@ -62,18 +63,6 @@ def same_estimate(a, b, tol=0.0):
     assert abs(wrap_angle_rad(a.heading_rad - b.heading_rad)) <= tol
     assert a.yaw_rate_rad_s == pytest.approx(b.yaw_rate_rad_s, abs=tol)
     np.testing.assert_allclose(a.cov, b.cov, rtol=0, atol=tol)
-
-
-def warmed_up(kind, t_end=10.0, motion=STRAIGHT, seed=0, **changes):
-    """An estimator fed 1 Hz samples and 10 Hz predictions up to ``t_end`` (inclusive)."""
-    est = estimator(kind, **changes)
-    rng = np.random.default_rng(seed)
-    for k in range(int(round(t_end * 10)) + 1):
-        t = k / 10
-        est.predict(t)
-        if k % 10 == 0:
-            est.update(measurement(motion, t, rng))
-    return est
 
 
 # ----------------------------------------------------------------------------- paper filter matrices
@@ -422,7 +411,8 @@ def test_gaps_shorter_than_the_timeout_keep_tracking(kind):
 
 @pytest.mark.parametrize("kind", ESTIMATOR_TYPES)
 def test_timeout_falls_back_to_the_last_received_pose_and_reacquires(kind):
-    est = warmed_up(kind, t_end=30.0, motion=PAPER_LOITER)
+    """Without coasting (coast_s 0) the paper's fallback at the timeout (coasting: test_estimation_coasting.py)."""
+    est = warmed_up(kind, t_end=30.0, motion=PAPER_LOITER, coast_s=0.0)
     rng = np.random.default_rng(9)
     last = measurement(PAPER_LOITER, 31.0, rng)
     assert est.update(last) is UpdateResult.FUSED
@@ -457,7 +447,7 @@ def test_timeout_falls_back_to_the_last_received_pose_and_reacquires(kind):
 
 @pytest.mark.parametrize("kind", ESTIMATOR_TYPES)
 def test_outage_seen_only_by_update_counts_one_timeout(kind):
-    est = warmed_up(kind, t_end=10.0)
+    est = warmed_up(kind, t_end=10.0, coast_s=0.0)
     for k in range(101, 260):
         est.predict(k / 10)
     assert est.update(meas(26.0, 26.0, 0.0, z=3.0)) is UpdateResult.REACQUIRED
@@ -607,7 +597,7 @@ def test_depth_filter_closed_form_equals_filterpy(z, vz, dt, z_meas, p00, p11, r
     p01 = rho * math.sqrt(p00 * p11)
     s0 = (np.array([z, vz]), np.array([[p00, p01], [p01, p11]]))
     F = np.array([[1.0, dt], [0.0, 1.0]])
-    x_ref, p_ref = fp_predict(s0[0], s0[1], F, Q_discrete_white_noise(2, dt, cfg.process_var_pos))
+    x_ref, p_ref = fp_predict(s0[0], s0[1], F, Q_discrete_white_noise(2, dt, cfg.process_var_depth))
     x, p = f.predict(s0, dt)
     assert np.allclose(x, x_ref, rtol=1e-12, atol=1e-12)
     assert np.allclose(p, p_ref, rtol=1e-12, atol=1e-12) and p[0, 1] == p[1, 0]

@@ -277,10 +277,10 @@ def test_the_filter_is_unchanged_by_smoothing(kind):
     base = replace(EstimatorConfig(), type=kind)
     a, b = make_estimator(replace(base, smoothing="none")), make_estimator(replace(base, smoothing="blend"))
     rng = np.random.default_rng(7)
-    for k in range(1500):
+    for k in range(1800):
         t = k / 10
         samples = []
-        if not 60.0 <= t < 75.0:  # an outage longer than the timeout: reacquired after it
+        if not 60.0 <= t < 135.0:  # an outage longer than the timeout and the coast: reacquired after it
             if k % 20 == 5:
                 samples.append(measurement(PAPER_LOITER, t - 0.25, rng, seq=k))  # late: older than the filter's time
             if k % 20 == 15:
@@ -295,7 +295,7 @@ def test_the_filter_is_unchanged_by_smoothing(kind):
         assert ea.heading_rad == eb.heading_rad and ea.yaw_rate_rad_s == eb.yaw_rate_rad_s
         assert np.array_equal(ea.cov, eb.cov)
         assert ea.smoothed is None
-        assert (eb.smoothed is None) == (eb.status != "tracking")
+        assert (eb.smoothed is None) == (eb.status not in ("tracking", "coasting"))
     assert a.counters == b.counters and a.counters["fused_late"] > 0 and a.counters["reacquired"] == 1
 
 
