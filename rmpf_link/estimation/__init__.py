@@ -12,8 +12,9 @@ the prediction; per feed, see :data:`rmpf_link.config.schema.FEED_DEFAULTS`), ``
 sample's reported velocity and rate of turn are fused when present (course and heading are
 separate states in both filters). Pure: time is
 an argument, nothing here reads a clock or touches I/O. It may import :mod:`rmpf_link.model`
-(poses, geometry), :mod:`rmpf_link.config` (its section's type), numpy and filterpy; nothing
-downstream (control, safety, guidance) and nothing of the shell.
+(poses, geometry), :mod:`rmpf_link.config` (its section's type) and numpy (filterpy and scipy are
+the tests' oracle, not dependencies of the daemon); nothing downstream (control, safety,
+guidance) and nothing of the shell.
 """
 
 from __future__ import annotations

@@ -1,7 +1,9 @@
 """What both target estimators share: Kalman equations, depth filter, sample handling, history, timeout.
 
-Kalman equations: filterpy's functional ``predict``/``update`` (Joseph form), with P
-symmetrised after every step so it stays exactly symmetric:
+Kalman equations (Sec. IV-B): a pure numpy function pair, :func:`kf_predict` and
+:func:`kf_update_linearised` (Joseph form; the same arithmetic as filterpy's functional
+``predict``/``update``, which the tests hold them equal to), with P symmetrised after every step
+so it stays exactly symmetric:
 
     predict:  x = F x,  P = F P F^T + Q
     update:   K = P H^T (H P H^T + R)^-1,  x = x + K (z - H x),
@@ -69,8 +71,6 @@ from dataclasses import replace
 from typing import Any, NamedTuple
 
 import numpy as np
-from filterpy.kalman import predict as fp_predict
-from filterpy.kalman import update as fp_update
 
 from rmpf_link.config.schema import EstimatorConfig
 from rmpf_link.estimation.coasting import coast_status, fix_agrees
@@ -93,9 +93,9 @@ _RECENT_TIMES = 32  # fused source times remembered for duplicate detection
 
 
 def kf_predict(x: Array, P: Array, F: Array, Q: Array) -> FilterState:
-    """x = F x, P = F P F^T + Q (filterpy's ``predict``; symmetrised, so P stays exactly symmetric)."""
-    x_new, p_new = fp_predict(x, P, F, Q)
-    return x_new, 0.5 * (p_new + p_new.T)
+    """x = F x, P = F P F^T + Q (symmetrised, so P stays exactly symmetric)."""
+    p_new = F @ P @ F.T + Q
+    return F @ x, 0.5 * (p_new + p_new.T)
 
 
 _H_CACHE: dict[tuple[int, int], Array] = {}
@@ -110,20 +110,16 @@ def leading_h(m: int, n: int) -> Array:
 
 
 def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
-    """Update with a measurement of the leading ``len(z)`` states (H = [I 0]): filterpy's ``update`` (Joseph form)."""
-    x_new, p_new = fp_update(x, P, z, R, leading_h(z.shape[0], x.shape[0]))
-    return x_new, 0.5 * (p_new + p_new.T)
+    """Update with a measurement of the leading ``len(z)`` states (H = [I 0]): :func:`kf_update_linearised`."""
+    x_new, p_new, _, _ = kf_update_leading_innovation(x, P, z, R)
+    return x_new, p_new
 
 
 def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tuple[Array, Array, Array, Array]:
-    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (for likelihoods).
-
-    (filterpy's ``return_all`` would also evaluate a log-likelihood through scipy.stats, which is slow.)
-    """
-    m = z.shape[0]
-    y = z - x[:m]
-    s_inv = np.linalg.inv(P[:m, :m] + R)
-    x_new, p_new = kf_update_leading(x, P, z, R)
+    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (for likelihoods)."""
+    H = leading_h(z.shape[0], x.shape[0])
+    y = z - H @ x
+    x_new, p_new, s_inv = kf_update_linearised(x, P, y, H, R)
     return x_new, p_new, y, s_inv
 
 
@@ -131,8 +127,8 @@ def kf_update_linearised(x: Array, P: Array, y: Array, H: Array, R: Array) -> tu
     """Update with innovation ``y = z - h(x)`` and Jacobian ``H`` (linear: ``h(x) = H x``), Joseph form.
 
     K = P H^T S^-1 with S = H P H^T + R; x + K y; (I - K H) P (I - K H)^T + K R K^T, symmetrised.
-    Returns ``(x, P, S^-1)``. Used for the partial measurements of reported velocity, rate of
-    turn and a missing heading (the rows actually reported).
+    Returns ``(x, P, S^-1)``. Used for the pose (:func:`kf_update_leading`) and for the partial
+    measurements of reported velocity, rate of turn and a missing heading (the rows actually reported).
     """
     s_inv = np.linalg.inv(H @ P @ H.T + R)
     K = P @ H.T @ s_inv
