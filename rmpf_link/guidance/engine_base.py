@@ -27,11 +27,10 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Any, Callable, Literal
+from typing import TYPE_CHECKING, Any, Callable, Literal
 
 import numpy as np
 
-from rmpf_link.codec.marine import MarineFeed, OriginShift
 from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
@@ -41,6 +40,9 @@ from rmpf_link.guidance.record import tick_record
 from rmpf_link.guidance.tick import Guidance, TickResult, VehicleStatus
 from rmpf_link.mavlink.target_messages import SenderClockAnchor, sample_from_mavlink
 from rmpf_link.safety.states import State
+
+if TYPE_CHECKING:  # loaded only for a marine feed (pyais, pynmeagps)
+    from rmpf_link.codec.marine import MarineFeed
 
 REJECTION_REPORT_PERIOD_S = 10.0
 Severity = Literal["info", "warning", "critical"]
@@ -85,7 +87,11 @@ class EngineBase:
         uri = parse_target_uri(cfg.target_link.uri)
         # only our wire format numbers its samples: no losses are counted from other feeds' seq
         self.guidance.intake.sequenced = uri.feed == "rmpf"
-        self.marine = MarineFeed.for_uri(uri) if uri.is_nmea else None  # AIS / NMEA sentences -> samples
+        self.marine: MarineFeed | None = None  # AIS / NMEA sentences -> samples
+        if uri.is_nmea:  # pyais and pynmeagps load only for a marine feed
+            from rmpf_link.codec.marine import MarineFeed
+
+            self.marine = MarineFeed.for_uri(uri)
         self._feed_identity = self.target_feed()
         self._sender_clock = SenderClockAnchor()  # a MAVLink target's boot-time clock onto UNIX time
         self.auto_engage = cfg.daemon.auto_engage if auto_engage is None else auto_engage
@@ -147,6 +153,8 @@ class EngineBase:
         """
         if self.marine is None:
             raise ValueError(f"NMEA sentences on a {self.cfg.target_link.uri!r} target link")
+        from rmpf_link.codec.marine import OriginShift
+
         heading = self.guidance.last_target_heading_rad() if self.guidance.intake.accepted else None
         verdict = Verdict(None, "no_sample")
         for item in self.marine.payload(lines, now_s + wall_minus_mono_s, heading):

@@ -21,11 +21,13 @@ from __future__ import annotations
 import collections
 import threading
 import time
-from typing import Any, Callable, Protocol
+from typing import TYPE_CHECKING, Any, Callable, Protocol
 
 from rmpf_link.guidance.intake import TargetDatum
-from rmpf_link.imc.target_messages import ImcTargetFeed
 from rmpf_link.mavlink.target_messages import MavlinkDatagramParser
+
+if TYPE_CHECKING:  # built by the IMC target link only (rmpf_link.links.imc_target)
+    from rmpf_link.imc.target_messages import ImcTargetFeed
 
 Clock = Callable[[], float]
 DEFAULT_KEY_EXPR = "rmpf/target/pose"

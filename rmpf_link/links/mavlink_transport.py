@@ -9,6 +9,7 @@ the signature check are counted in ``rejected`` and never returned.
 from __future__ import annotations
 
 import os
+import sys
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink.mavutil: speak MAVLink 2 from the first frame
 os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
@@ -16,7 +17,16 @@ os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
 from collections import deque  # noqa: E402
 from typing import Iterable, Protocol  # noqa: E402
 
+# mavutil also imports the MAVLink 1 "all" dialect, for PyInstaller, and carries on if it cannot:
+# blocked for that import (None in sys.modules), it costs no ~7 MB of RSS and ~0.1 s of start-up
+_V10_ALL = "pymavlink.dialects.v10.all"
+_BLOCK_V10_ALL = _V10_ALL not in sys.modules
+if _BLOCK_V10_ALL:
+    sys.modules[_V10_ALL] = None  # type: ignore[assignment]
 from pymavlink import mavutil  # noqa: E402
+
+if _BLOCK_V10_ALL:
+    del sys.modules[_V10_ALL]
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
 from rmpf_link.mavlink.signing import SignatureCheck, signing_timestamp  # noqa: E402

@@ -20,9 +20,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from types import ModuleType
 from typing import Any, Literal, Sequence
-
-from pymavlink.dialects.v20 import common as mavlink2
 
 from rmpf_link.codec.wire import FRAME_WGS84, TargetSample
 from rmpf_link.mavlink.signing import SignatureCheck, signing_timestamp
@@ -126,14 +125,23 @@ class ParsedDatagram:
     ignored: int = 0  # messages other than FOLLOW_TARGET / GLOBAL_POSITION_INT
 
 
+def _common_dialect() -> ModuleType:
+    """pymavlink's MAVLink 2 common dialect, imported by the first parser or encoder (not when the target is not MAVLink)."""
+    from pymavlink.dialects.v20 import common
+
+    return common
+
+
 class MavlinkDatagramParser:
     """Parses each datagram on its own (a truncated one cannot corrupt the next); checks signatures with a key."""
 
     def __init__(self, key: bytes | None = None) -> None:
         self._check = SignatureCheck(key) if key is not None else None
+        self._dialect = _common_dialect()
 
     def parse(self, data: bytes, unix_s: float) -> ParsedDatagram:
         """The frames of ``data``, received at UNIX time ``unix_s`` (our clock for the signature check)."""
+        mavlink2 = self._dialect
         parser = mavlink2.MAVLink(None)
         parser.robust_parsing = True
         out = ParsedDatagram()
@@ -200,7 +208,7 @@ class MavlinkTargetEncoder:
     """
 
     def __init__(self, system_id: int, component_id: int, key: bytes | None = None, link_id: int = 0) -> None:
-        self._mav = mavlink2.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        self._mav = _common_dialect().MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         if key is not None:
             self._mav.signing.secret_key = key
             self._mav.signing.link_id = link_id
