@@ -352,10 +352,11 @@ class World:
 
 
 def _stamped(msgs: list[mav.MAVLink_message], sender: LoopbackEnd) -> list[mav.MAVLink_message]:
-    """Without the codec: give each message its sender's ids, as parsing its frame would."""
+    """Without the codec: give each message its sender's ids, as parsing its frame would (in its own header)."""
     system, component = sender.mav.srcSystem, sender.mav.srcComponent
     for m in msgs:
-        m._header = mav.MAVLink_header(m.id, srcSystem=system, srcComponent=component)
+        h = m._header
+        h.srcSystem, h.srcComponent = system, component
     return msgs
 
 

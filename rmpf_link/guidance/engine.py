@@ -104,6 +104,7 @@ class DaemonEngine(EngineBase):
         self.resume = failsafe.FailsafeResume(
             failsafe.ResumeRules(s.resume_after_failsafe, s.resume_healthy_s, s.resume_max_attempts, cfg.daemon.engage_retry_s)
         )
+        self._evidence_of: tuple[tuple[Any, ...], failsafe.Evidence] | None = None  # (what it was built from, evidence)
 
     @property
     def _upright_3d(self) -> bool:
@@ -278,13 +279,7 @@ class DaemonEngine(EngineBase):
     ) -> None:
         """The failsafe-resume rule's decision this tick (docs/safety.md): logged, told, and its mode request sent."""
         c, v = self.client, self.client.view
-        evidence = failsafe.Evidence(
-            texts=tuple(failsafe.StatusText(t, sev, text) for t, sev, text in v.texts),
-            ekf=failsafe.EkfReport(*v.ekf_report) if v.ekf_report is not None else None,
-            sys=failsafe.SysReport(*v.sys_status) if v.sys_status is not None else None,
-            mode=(failsafe.ModeReport(v.current_mode[0], v.current_mode[1], c.is_guided_mode(v.current_mode[2]))
-                  if v.current_mode is not None else None),
-        )  # fmt: skip
+        evidence = self._evidence()
         pose_fresh = vehicle.pose is not None and vehicle.pose_age_s <= self.cfg.daemon.pose_timeout_s
         can_fly = result.estimate.status == "tracking" and pose_fresh and self.refusal is None
         obs = failsafe.Observation(
@@ -297,6 +292,23 @@ class DaemonEngine(EngineBase):
             messages.extend(c.statustexts(f"RMPF {decision.note}", SEVERITIES[decision.severity]))
         if decision.request_guided:
             messages.append(c.guided_request())
+
+    def _evidence(self) -> failsafe.Evidence:
+        """The failsafe evidence in the client's view; rebuilt only when a report in it changed (it is read every tick)."""
+        c, v = self.client, self.client.view
+        mode = v.current_mode
+        key = (len(v.texts), v.texts[-1] if v.texts else None, v.ekf_report, v.sys_status, mode,
+               mode is not None and c.is_guided_mode(mode[2]))  # fmt: skip
+        if self._evidence_of is not None and self._evidence_of[0] == key:
+            return self._evidence_of[1]
+        evidence = failsafe.Evidence(
+            texts=tuple(failsafe.StatusText(t, sev, text) for t, sev, text in v.texts),
+            ekf=failsafe.EkfReport(*v.ekf_report) if v.ekf_report is not None else None,
+            sys=failsafe.SysReport(*v.sys_status) if v.sys_status is not None else None,
+            mode=failsafe.ModeReport(mode[0], mode[1], key[-1]) if mode is not None else None,
+        )
+        self._evidence_of = (key, evidence)
+        return evidence
 
     def _disarm_if_armed_outside_guided(
         self, vehicle: VehicleStatus, messages: list[Message], lines: list[str]

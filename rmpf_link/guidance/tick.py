@@ -304,7 +304,7 @@ class Guidance:
         self._last_sent = shaped
         if shaped is setpoint:
             return setpoint, command
-        self.shaped_ticks += bool(np.any(shaped != setpoint))
+        self.shaped_ticks += any(a != b for a, b in zip(shaped.tolist(), setpoint.tolist()))
         if self.n == 2 and self.actuation_params.needs_way_on and not self.fully_actuated:
             v = float(shaped[0])
             return shaped, np.array([v, float(shaped[1]) * actuation.authority(self.actuation_params, v)])

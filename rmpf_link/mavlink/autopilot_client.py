@@ -284,7 +284,7 @@ class AutopilotClient:
         """
         if self._params_first_s is None:
             return False
-        if all(n in self.view.params for n in self._wanted_params):
+        if self.view.params.keys() >= frozenset(self._wanted_params):
             return True
         return now_s - self._params_first_s >= PARAM_TIMEOUT_S
 
@@ -403,10 +403,11 @@ def describe_request(msg: Message) -> str:
 
 
 def _valid(kind: str, msg: mav.MAVLink_message) -> bool:
+    finite = math.isfinite
     if kind == "LOCAL_POSITION_NED":
-        return all(math.isfinite(v) for v in (msg.x, msg.y, msg.z))
+        return finite(msg.x) and finite(msg.y) and finite(msg.z)
     if kind == "ATTITUDE":
-        return all(math.isfinite(v) for v in (msg.roll, msg.pitch, msg.yaw, msg.yawspeed))
+        return finite(msg.roll) and finite(msg.pitch) and finite(msg.yaw) and finite(msg.yawspeed)
     if kind == "GPS_GLOBAL_ORIGIN":
         return abs(msg.latitude) <= 900_000_000 and abs(msg.longitude) <= 1_800_000_000
     return True

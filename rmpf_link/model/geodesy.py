@@ -54,6 +54,11 @@ def geodetic_to_ecef(lat_deg: float, lon_deg: float, alt_m: float) -> Array:
 def ecef_to_geodetic(ecef_m: Sequence[float] | Array) -> tuple[float, float, float]:
     """(lat_deg, lon_deg, alt_m above the ellipsoid) of an ECEF position; valid away from the Earth's centre."""
     x, y, z = (float(v) for v in ecef_m)
+    return _geodetic(x, y, z)
+
+
+def _geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """:func:`ecef_to_geodetic` on floats (the fixed-point iteration of the module doc)."""
     p = math.hypot(x, y)
     lat = math.atan2(z, p * (1.0 - WGS84_E2))
     for _ in range(_MAX_ITERATIONS):
@@ -96,6 +101,11 @@ class GeoOrigin:
     def ecef_to_ned(self) -> Array:
         return ecef_to_ned_rotation(self.lat_deg, self.lon_deg)
 
+    @cached_property
+    def ned_to_ecef_floats(self) -> tuple[list[float], list[list[float]]]:
+        """ECEF0 and the rows of R^T (ECEF = ECEF0 + R^T NED) as floats, for :func:`ned_to_wgs84`."""
+        return self.ecef_m.tolist(), self.ecef_to_ned.T.tolist()
+
 
 def wgs84_to_ned(lat_deg: float, lon_deg: float, alt_m: float, origin: GeoOrigin) -> Array:
     """Local NED position (m) of a WGS84 point relative to ``origin``."""
@@ -103,9 +113,14 @@ def wgs84_to_ned(lat_deg: float, lon_deg: float, alt_m: float, origin: GeoOrigin
 
 
 def ned_to_wgs84(ned_m: Sequence[float] | Array, origin: GeoOrigin) -> tuple[float, float, float]:
-    """(lat_deg, lon_deg, alt_m) of a local NED position (m) relative to ``origin``."""
-    ned = np.asarray(ned_m, dtype=float).reshape(3)
-    return ecef_to_geodetic(origin.ecef_m + origin.ecef_to_ned.T @ ned)
+    """(lat_deg, lon_deg, alt_m) of a local NED position (m) relative to ``origin``: ECEF0 + R^T NED, then geodetic.
+
+    On floats (it runs for every position a simulated autopilot reports); the same sums, in the
+    same order, as the matrix product.
+    """
+    n, e, d = ned_m if isinstance(ned_m, tuple) else np.asarray(ned_m, dtype=float).reshape(3).tolist()
+    (x0, y0, z0), ((a0, a1, a2), (b0, b1, b2), (c0, c1, c2)) = origin.ned_to_ecef_floats
+    return _geodetic(x0 + (a0 * n + a1 * e + a2 * d), y0 + (b0 * n + b1 * e + b2 * d), z0 + (c0 * n + c1 * e + c2 * d))
 
 
 def yaw_from_quaternion(q_wxyz: Sequence[float]) -> float:

@@ -224,10 +224,13 @@ class FailsafeResume:
     _fs_text_s: float | None = None  # latest failsafe text seen
     _cleared_text_s: float | None = None  # latest "cleared" text seen
     _unhealthy_s: float | None = None  # latest unhealthy navigation report seen
+    _absorbed: Evidence | None = None  # the evidence last absorbed (absorbing the same again changes nothing)
 
     def step(self, obs: Observation, ev: Evidence) -> Decision:
         """This tick's decision (module doc)."""
-        self._absorb(ev)
+        if ev is not self._absorbed:
+            self._absorb(ev)
+            self._absorbed = ev
         if not obs.heartbeat_fresh:
             return NOTHING  # nothing known about the vehicle now: wait for its HEARTBEAT
         ep = self._episode

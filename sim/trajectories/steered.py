@@ -8,6 +8,7 @@ or :class:`WaypointGuidance` (a scripted list).
 from __future__ import annotations
 
 import collections
+import functools
 import math
 from dataclasses import dataclass
 from typing import Protocol
@@ -41,8 +42,12 @@ class LoiterField:
     gain_1_m: float
     direction: Direction = "ccw"
 
+    @functools.cached_property
+    def _sense(self) -> float:
+        return sense(self.direction)
+
     def command(self, n: float, e: float, mode: int) -> tuple[float, float, bool]:
-        s = sense(self.direction)
+        s = self._sense
         dn, de = n - self.center_ned_m[0], e - self.center_ned_m[1]
         d = math.hypot(dn, de)
         phi = math.atan2(de, dn)
