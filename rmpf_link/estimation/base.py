@@ -116,11 +116,20 @@ def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
 
 
 def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tuple[Array, Array, Array, Array]:
-    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (for likelihoods)."""
-    H = leading_h(z.shape[0], x.shape[0])
-    y = z - H @ x
-    x_new, p_new, s_inv = kf_update_linearised(x, P, y, H, R)
-    return x_new, p_new, y, s_inv
+    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (for likelihoods).
+
+    :func:`kf_update_linearised` with ``H = [I_m 0]`` written with slices: ``Hx = x[:m]``,
+    ``H P H^T = P[:m, :m]``, ``P H^T = P[:, :m]``, ``K H = [K 0]`` (the products by H only add
+    zeros, so the values are the same); the Joseph form is unchanged.
+    """
+    m = z.shape[0]
+    y = z - x[:m]
+    s_inv = np.linalg.inv(P[:m, :m] + R)
+    K = P[:, :m] @ s_inv
+    i_kh = np.eye(x.shape[0])
+    i_kh[:, :m] -= K
+    p_new = i_kh @ P @ i_kh.T + K @ R @ K.T
+    return x + K @ y, 0.5 * (p_new + p_new.T), y, s_inv
 
 
 def kf_update_linearised(x: Array, P: Array, y: Array, H: Array, R: Array) -> tuple[Array, Array, Array]:
@@ -232,6 +241,10 @@ class PlanarModel(ABC):
     @abstractmethod
     def readout(self, s: Any) -> PlanarReadout:
         """Position, heading, velocity, yaw rate and covariance of a state."""
+
+    def motion_readout(self, s: Any) -> PlanarReadout:
+        """:meth:`readout` for a reader of the motion only (its ``cov`` may be skipped: None)."""
+        return self.readout(s)
 
     @abstractmethod
     def initial_cov(self) -> Array:
@@ -475,6 +488,7 @@ class HistoryEstimator:
         replay.reverse()
         has_z = meas.pos_ned_m.shape[0] == 3
         rep = self._reported(meas)
+        predicted = None  # the prior brought to t, when the fusion starts from the prior itself (reused for the blend)
         if initialise:
             planar = self.model.initial(meas.pos_ned_m[:2], float(meas.heading_rad))
             if rep is not None and (rep.vel_ne_m_s is not None or rep.yaw_rate_rad_s is not None):
@@ -486,6 +500,8 @@ class HistoryEstimator:
             base = h[-1]  # exists: the entry of the last fused sample (or a later one) is at or before t
             planar, depth = self._propagate(base.planar, base.depth, t - base.t_state_s)
             assert planar is not None
+            if prior is not None and base.planar is prior[0] and base.depth is prior[1] and base.t_state_s == prior[2]:
+                predicted = (planar, depth)
             if rep is None:  # the paper's pose measurement: unchanged
                 planar = self.model.update(planar, meas.pos_ned_m[:2], float(meas.heading_rad))
             else:
@@ -504,7 +520,10 @@ class HistoryEstimator:
             self._blend = None
             return
         # the jump at the estimator's time: the prior state brought there (a sample ahead) vs now
-        planar0, depth0 = self._propagate(prior[0], prior[1], self._t_state - prior[2])
-        before = self._kinematics(self.model.readout(planar0), depth0)
-        after = self._kinematics(self.model.readout(self._planar), self._depth_state)
+        if predicted is not None and not replay:  # the same propagation of the same state to the same time
+            planar0, depth0 = predicted
+        else:
+            planar0, depth0 = self._propagate(prior[0], prior[1], self._t_state - prior[2])
+        before = self._kinematics(self.model.motion_readout(planar0), depth0)
+        after = self._kinematics(self.model.motion_readout(self._planar), self._depth_state)
         self._blend = self._blender.corrected(self._blend, self._t_state, before, after)

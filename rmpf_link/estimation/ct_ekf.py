@@ -322,26 +322,36 @@ class InteractingCTModel(PlanarModel):
     def readout(self, s: IMMState) -> PlanarReadout:
         if self._last[0] is s and self._last[1] is not None:
             return self._last[1]
+        w0 = float(s.mu[0])
+        _, P = mix_two(s.filters[0], s.filters[1], w0, self._reference_heading(s, w0))
+        out = self.motion_readout(s)._replace(cov=0.5 * (P + P.T))
+        self._last = (s, out)
+        return out
+
+    def motion_readout(self, s: IMMState) -> PlanarReadout:
+        """The probability-weighted motion of :meth:`readout` without the moment-matched covariance (``cov`` None)."""
         m0, m1 = self.models
         o0, o1 = m0.readout(s.filters[0]), m1.readout(s.filters[1])
         w0 = float(s.mu[0])
         w1 = 1.0 - w0
-        ref = o0.heading_rad if w0 >= w1 else o1.heading_rad
-        _, P = mix_two(s.filters[0], s.filters[1], w0, ref)
+        ref = self._reference_heading(s, w0)
         heading = wrap_angle_rad(
             ref + w0 * wrap_angle_rad(o0.heading_rad - ref) + w1 * wrap_angle_rad(o1.heading_rad - ref)
         )
-        out = PlanarReadout(
+        return PlanarReadout(
             w0 * o0.north_m + w1 * o1.north_m,
             w0 * o0.east_m + w1 * o1.east_m,
             heading,
             w0 * o0.v_north_m_s + w1 * o1.v_north_m_s,
             w0 * o0.v_east_m_s + w1 * o1.v_east_m_s,
             w0 * o0.yaw_rate_rad_s + w1 * o1.yaw_rate_rad_s,
-            0.5 * (P + P.T),
+            None,  # type: ignore[arg-type]
         )
-        self._last = (s, out)
-        return out
+
+    @staticmethod
+    def _reference_heading(s: IMMState, w0: float) -> float:
+        """The likelier model's heading: the headings are averaged as offsets from it."""
+        return float(s.filters[0][0][2]) if w0 >= 1.0 - w0 else float(s.filters[1][0][2])
 
     def initial_cov(self) -> Array:
         return self.models[0].initial_cov()
