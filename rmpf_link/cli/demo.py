@@ -26,8 +26,6 @@ from typing import Any
 
 import numpy as np
 
-import yaml
-
 from rmpf_link.config import Config, ConfigError, config_from_dict, load_config, to_dict
 from rmpf_link.daemon.flightlog import read_flight_log
 from rmpf_link.links.ports import free_port
@@ -90,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"rmpf-link demo --team {args.team}: {duration:g} s, output in {out}", flush=True)
         return run_team(args, cfg, args.team, duration, out)
     print(f"rmpf-link demo: {duration:g} s, output in {out}", flush=True)
+    import yaml  # here, not at the top: every rmpf-link command imports this module for its arguments
+
     cfg_path = out / "config.yaml"  # the effective configuration, given to every process
     cfg_path.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
 

@@ -17,8 +17,6 @@ import typing
 from pathlib import Path
 from typing import Any, Literal, TypeVar, get_args, get_origin, get_type_hints
 
-import yaml
-
 T = TypeVar("T")
 
 
@@ -141,6 +139,8 @@ def build(cls: type[T], data: dict[str, Any], source: str = "<dict>", prefix: st
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
     """Read a YAML mapping; a missing file or a YAML syntax error is a :class:`ConfigError`."""
+    import yaml  # only when a file is read: the built-in defaults need no YAML parser
+
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")

@@ -26,7 +26,7 @@ PROBE = (
     "sys.exit(main(sys.argv[1:]))\n"
 )
 NEVER = {"scipy", "filterpy", "matplotlib", "pyais", "pynmeagps", "websockets", "mcap", "mcap_protobuf", "google"}
-THIRD_PARTY_WITH_ZENOH = {"numpy", "yaml", "pymavlink", "fastcrc", "orjson", "foxglove", "zenoh"}
+THIRD_PARTY_WITH_ZENOH = {"numpy", "pymavlink", "fastcrc", "orjson", "foxglove", "zenoh"}  # YAML only to read a --config file
 DIALECTS = {"pymavlink.dialects.v20.ardupilotmega", "pymavlink.dialects.v20.development"}
 
 
