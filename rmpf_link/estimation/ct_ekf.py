@@ -77,6 +77,7 @@ from rmpf_link.model.geometry import Array, wrap_angle_rad
 _LOG_2PI = math.log(2.0 * math.pi)
 _MU_FLOOR = 1e-9  # smallest model probability carried into a mixing step
 _SERIES_BELOW = 1e-2  # |a| below which s(a) and s'(a) use their Taylor series
+_EYE7 = np.eye(7)
 
 
 def sinc_and_derivative(a: float) -> tuple[float, float]:
@@ -124,17 +125,11 @@ class CoordinatedTurnModel(PlanarModel):
 
         dk_dr = 0.5 * u * dt * dt * ds
         hk = 0.5 * dt * k
-        F = np.array(
-            [
-                [1.0, 0.0, -k * sm, dt * s * cm, dk_dr * cm - hk * sm, dt, 0.0],
-                [0.0, 1.0, k * cm, dt * s * sm, dk_dr * sm + hk * cm, 0.0, dt],
-                [0.0, 0.0, 1.0, 0.0, dt, 0.0, 0.0],
-                [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-                [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-                [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-                [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-            ]
-        )
+        # F = I but for rows 0-2 (filled into a copy of I: building 7 x 7 from lists costs more than the rest)
+        F = _EYE7.copy()
+        F[0, 2], F[0, 3], F[0, 4], F[0, 5] = -k * sm, dt * s * cm, dk_dr * cm - hk * sm, dt
+        F[1, 2], F[1, 3], F[1, 4], F[1, 6] = k * cm, dt * s * sm, dk_dr * sm + hk * cm, dt
+        F[2, 4] = dt
 
         dt2 = dt * dt
         dt3 = dt2 * dt
@@ -150,17 +145,16 @@ class CoordinatedTurnModel(PlanarModel):
         qxx = along * cm * cm + lat * sm * sm + cur
         qxy = (along - lat) * cm * sm
         qyy = along * sm * sm + lat * cm * cm + cur
-        Q = np.array(
-            [
-                [qxx, qxy, -pos_psi * sm, pos_u * cm, -pos_r * sm, pos_c, 0.0],
-                [qxy, qyy, pos_psi * cm, pos_u * sm, pos_r * cm, 0.0, pos_c],
-                [-pos_psi * sm, pos_psi * cm, psi_psi, 0.0, psi_r, 0.0, 0.0],
-                [pos_u * cm, pos_u * sm, 0.0, qu * dt, 0.0, 0.0, 0.0],
-                [-pos_r * sm, pos_r * cm, psi_r, 0.0, qr * dt, 0.0, 0.0],
-                [pos_c, 0.0, 0.0, 0.0, 0.0, qc * dt, 0.0],
-                [0.0, pos_c, 0.0, 0.0, 0.0, 0.0, qc * dt],
-            ]
-        )
+        q02, q03, q04, q12, q13, q14, qcc = -pos_psi * sm, pos_u * cm, -pos_r * sm, pos_psi * cm, pos_u * sm, pos_r * cm, qc * dt
+        Q = np.array(  # flat, then shaped: cheaper than from nested lists
+            (qxx, qxy, q02, q03, q04, pos_c, 0.0,
+             qxy, qyy, q12, q13, q14, 0.0, pos_c,
+             q02, q12, psi_psi, 0.0, psi_r, 0.0, 0.0,
+             q03, q13, 0.0, qu * dt, 0.0, 0.0, 0.0,
+             q04, q14, psi_r, 0.0, qr * dt, 0.0, 0.0,
+             pos_c, 0.0, 0.0, 0.0, 0.0, qcc, 0.0,
+             0.0, pos_c, 0.0, 0.0, 0.0, 0.0, qcc)
+        ).reshape(7, 7)  # fmt: skip
         return x_new, F, Q
 
     def initial(self, pos_ne_m: Array, heading_rad: float) -> FilterState:
