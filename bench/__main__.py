@@ -26,6 +26,11 @@ target sample (goal <= 100 us), beside pyais's own decode and a GPS epoch.
 Issue 23 (in ``micro``): ``imc_decode_us_p50`` (one EstimatedState datagram parsed, header and CRC
 included) and ``imc_encode_us_p50`` (one DesiredHeadingRate built and packed), goal <= 20 us each,
 with their ratios to the pymavlink parse and construct-and-pack baselines of the same run.
+
+Issue 26 (in ``daemon``): ``daemon_ready_s_p50`` (``rmpf-link run`` with the defaults, MCAP on,
+launch to READY, 5 runs; goal <= 0.5 s), ``daemon_rss_mb`` <= 80 and ``daemon_cpu_percent_10hz``
+<= 1.5; RSS and start-up beside their floors, a bare ``python -c "import numpy"`` process
+(``floor_numpy_process_rss_mb``, ``floor_numpy_process_start_s_p50``), launched beside each daemon.
 """
 
 from __future__ import annotations
@@ -52,6 +57,7 @@ REQUIRED_KEYS = (
     "estimator_update_us_p50",
     "daemon_cpu_percent_10hz",
     "daemon_rss_mb",
+    "daemon_ready_s_p50",
     "loop_jitter_ms_p99_50hz",
     "e2e_latency_ms_p99",
     "lockstep_realtime_factor",
@@ -75,8 +81,9 @@ REQUIRED_KEYS = (
 
 GOALS: dict[str, tuple[str, float]] = {
     "control_step_us_p50": ("<=", 20.0),
-    "daemon_cpu_percent_10hz": ("<=", 3.0),
-    "daemon_rss_mb": ("<=", 150.0),
+    "daemon_cpu_percent_10hz": ("<=", 1.5),  # issue 26
+    "daemon_rss_mb": ("<=", 80.0),  # issue 26: defaults, MCAP on
+    "daemon_ready_s_p50": ("<=", 0.5),  # issue 26: launch to READY, defaults, 5 runs
     "loop_jitter_ms_p99_50hz": ("<=", 2.0),
     "e2e_latency_ms_p99": ("<=", 1.0),
     "lockstep_realtime_factor": (">=", 1000.0),
@@ -93,7 +100,7 @@ GOALS: dict[str, tuple[str, float]] = {
 
 UNITS = {
     "control_step_us_p50": "us", "control_step_us_p99": "us", "estimator_predict_us_p50": "us",
-    "estimator_update_us_p50": "us", "daemon_cpu_percent_10hz": "% core", "daemon_rss_mb": "MB",
+    "estimator_update_us_p50": "us", "daemon_cpu_percent_10hz": "% core", "daemon_rss_mb": "MB", "daemon_ready_s_p50": "s",
     "loop_jitter_ms_p99_50hz": "ms", "e2e_latency_ms_p99": "ms", "lockstep_realtime_factor": "x",
     "monte_carlo_100_paper_s": "s", "fleet_20_loop_jitter_ms_p99": "ms", "fleet_20_cpu_percent_per_daemon": "% core",
     "baseline_zenoh_rtt_us_p50": "us", "baseline_pymavlink_pack_us": "us", "baseline_pymavlink_parse_us": "us",
@@ -103,19 +110,22 @@ UNITS = {
     "imc_decode_us_p50": "us", "imc_encode_us_p50": "us",
 }  # fmt: skip
 
-# timing goal -> (its floor's key, the ratio's key); the floor is the same statistic of a bare
+# goal -> (its floor's key, the ratio's key); the floor is the same statistic of a bare
 # stand-in measured in the same run (see the module docstring)
 FLOORS: dict[str, tuple[str, str]] = {
     "control_step_us_p50": ("baseline_numpy_call_us", "control_step_p50_over_floor"),
     "loop_jitter_ms_p99_50hz": ("floor_sleep_loop_50hz_period_error_ms_p99", "jitter_50hz_p99_over_floor"),
     "e2e_latency_ms_p99": ("floor_zenoh_one_way_ms_p99", "e2e_p99_over_floor"),
     "fleet_20_loop_jitter_ms_p99": ("floor_fleet_20_sleep_loops_10hz_period_error_ms_p99", "fleet_20_jitter_p99_over_floor"),
+    "daemon_rss_mb": ("floor_numpy_process_rss_mb", "daemon_rss_over_floor"),
+    "daemon_ready_s_p50": ("floor_numpy_process_start_s_p50", "daemon_ready_p50_over_floor"),
 }
 FLOOR_KEYS = tuple(f for f, _ in FLOORS.values() if f not in REQUIRED_KEYS)
 FLOOR_RATIO_KEYS = tuple(r for _, r in FLOORS.values())
 UNITS.update({
     "floor_sleep_loop_50hz_period_error_ms_p99": "ms", "floor_zenoh_one_way_ms_p99": "ms",
-    "floor_fleet_20_sleep_loops_10hz_period_error_ms_p99": "ms",
+    "floor_fleet_20_sleep_loops_10hz_period_error_ms_p99": "ms", "floor_numpy_process_rss_mb": "MB",
+    "floor_numpy_process_start_s_p50": "s",
 })  # fmt: skip
 
 PACKAGES = ("rmpf-link", "numpy", "scipy", "filterpy", "pymavlink", "eclipse-zenoh", "PyYAML", "orjson", "foxglove-sdk", "mcap")
@@ -221,7 +231,7 @@ def table(out: dict[str, Any]) -> str:
     for k, v in out["ratios"].items():
         if k not in FLOOR_RATIO_KEYS:
             lines.append(f"  {k:56s} {v}")
-    lines.append("timing goals over their floors (same run; a busy machine raises both):")
+    lines.append("goals over their floors (same run; a busy machine raises both):")
     for key, (floor, name) in FLOORS.items():
         lines.append(f"  {name:34s} {out['ratios'].get(name)!s:>8s}   ({key} / {floor})")
     return "\n".join(lines)

@@ -18,6 +18,13 @@ window starts once the flight log shows ENGAGED (setpoints streaming).
   (``bench.peers publish``, 20 Hz) reads ``time.monotonic()`` just before each ``put``. Both
   clocks are the system-wide CLOCK_MONOTONIC. The Zenoh callback's arrival stamp splits the
   figure into transport and in-daemon parts.
+* Start-up (issue 26): ``rmpf-link run`` with the built-in defaults (Zenoh target, MCAP on;
+  only the ports picked at run time) launched :data:`READY_RUNS` times, launch to its READY
+  line, and its RSS then; each launch beside the floor, a bare ``python -c "import numpy"``
+  process (its launch to a printed line, and its RSS). Bytecode is cached for every daemon
+  launched here (the rigs' too) and the floor, as for an installed package (pip compiles it at
+  install; :func:`bytecode_env`, warmed by one launch of each first); one daemon launch without
+  the cache is given beside them.
 * Floors, measured in the same run right after their figures (``--quick``: beside them), so a
   busy machine shows in the floor as well as in the figure: a bare 50 Hz sleep loop process (:func:`bench.common.sleep_loops`, the
   same |period error| statistic) for the 50 Hz jitter, and the Zenoh one-way latency between
@@ -42,8 +49,10 @@ from bench.common import (
     cli,
     engaged,
     free_port,
+    loadavg,
     machine_busy_s,
     measure_window,
+    rss_mb,
     sleep_loops,
     stop_all,
     summary,
@@ -76,9 +85,10 @@ def config(rate_hz: float) -> dict[str, Any]:
 class Rig:
     """Target, vehicle and daemon processes on fresh loopback ports."""
 
-    def __init__(self, work: Path, rate_hz: float) -> None:
+    def __init__(self, work: Path, rate_hz: float, env: dict[str, str] | None = None) -> None:
         self.work = work
         self.rate_hz = rate_hz
+        self.env = env  # the daemon's (:func:`bytecode_env`)
         self.cfg_path = write_yaml(work / "rig.yaml", config(rate_hz))
         self.log_dir = work / "daemon-log"
         p_mav, p_tgt = free_port(), free_port()
@@ -91,6 +101,7 @@ class Rig:
                 "daemon",
                 cli("rmpf-link", "run", "--config", c, "--mavlink", f"udpin:127.0.0.1:{p_mav}", "--target", target_uri,
                     "--log", str(self.log_dir), "--auto-engage"),
+                self.env,
             )  # fmt: skip
             self.target.wait_line("READY", 30.0)
             self.daemon.wait_line("READY", 30.0)
@@ -103,8 +114,8 @@ class Rig:
             stop_all(self.children)
             raise
 
-    def _start(self, name: str, argv: list[str]) -> Child:
-        child = Child(name, argv, self.work)
+    def _start(self, name: str, argv: list[str], env: dict[str, str] | None = None) -> Child:
+        child = Child(name, argv, self.work, env)
         self.children.append(child)
         return child
 
@@ -144,8 +155,8 @@ def period_errors(ticks: list[dict[str, Any]], rate_hz: float, t_from: float, t_
     }
 
 
-def cpu_rss(work: Path, window_s: float, rate_hz: float) -> dict[str, Any]:
-    rig = Rig(work, rate_hz)
+def cpu_rss(work: Path, window_s: float, rate_hz: float, env: dict[str, str] | None = None) -> dict[str, Any]:
+    rig = Rig(work, rate_hz, env)
     try:
         time.sleep(1.0)  # past the engage ramp's first ticks
         t_from = time.monotonic()
@@ -160,6 +171,65 @@ def cpu_rss(work: Path, window_s: float, rate_hz: float) -> dict[str, Any]:
         "usage": usage,
         "jitter": period_errors(ticks, rate_hz, t_from, t_to),
         "daemon_summary": {k: summ.get(k) for k in ("loop", "setpoints_sent", "final_state", "autopilot", "exit_code")},
+    }
+
+
+READY_RUNS = 5
+FLOOR_ARGV = [PYTHON, "-c", "import numpy, signal; print('READY', flush=True); signal.pause()"]
+
+
+def bytecode_env(cache: Path) -> dict[str, str]:
+    """A child's environment for cached bytecode under ``cache`` (as installed), warmed by one launch of each kind.
+
+    A machine that sets PYTHONDONTWRITEBYTECODE (this one does) would otherwise have every start
+    compile the project's sources again: ~0.3 s and a few MB of compiler garbage that an
+    installed daemon does not have. The first launch with a new cache compiles every module it
+    imports, the libraries' too (pymavlink's dialects: ~80 MB of RSS), hence the warm-up.
+    """
+    env = {"PYTHONDONTWRITEBYTECODE": "", "PYTHONPYCACHEPREFIX": str(cache)}
+    cfg = write_yaml(cache / "warm.yaml", config(10.0))  # with --config, as the rigs (YAML is loaded then)
+    _to_ready("daemon-warm", _default_daemon(cache, "warm", "--config", str(cfg)), cache, env)
+    _to_ready("floor-warm", FLOOR_ARGV, cache, env)
+    return env
+
+
+def _default_daemon(work: Path, name: str, *extra: str) -> list[str]:
+    """``rmpf-link run`` with the built-in defaults (MCAP on), ports picked now, logging under ``work``."""
+    return cli("rmpf-link", "run", "--mavlink", f"udpin:127.0.0.1:{free_port()}", "--target",
+               f"zenoh://tcp/127.0.0.1:{free_port()}", "--log", str(work / f"log-{name}"), *extra)  # fmt: skip
+
+
+def _to_ready(name: str, argv: list[str], work: Path, env: dict[str, str] | None) -> tuple[float, float]:
+    """Seconds from launching ``argv`` to its READY line, and its RSS (MB) then; the child is stopped."""
+    t0 = time.monotonic()
+    child = Child(name, argv, work, env)
+    try:
+        child.wait_line("READY", 30.0)
+        took = time.monotonic() - t0
+        rss = rss_mb(child.pid)
+    finally:
+        child.stop()
+    return took, rss
+
+
+def start_up(work: Path, env: dict[str, str], runs: int = READY_RUNS) -> dict[str, Any]:
+    """``rmpf-link run`` with the defaults, launch to READY, each launch beside the floor's (module docstring)."""
+    uncached = _to_ready("daemon-uncached", _default_daemon(work, "uncached"), work, {"PYTHONDONTWRITEBYTECODE": "1"})
+    ours, floor = [], []
+    for i in range(runs):
+        ours.append(_to_ready(f"daemon-{i}", _default_daemon(work, str(i)), work, env))
+        floor.append(_to_ready(f"floor-{i}", FLOOR_ARGV, work, env))
+    return {
+        "runs": runs,
+        "argv": "rmpf-link run --mavlink udpin:127.0.0.1:P --target zenoh://tcp/127.0.0.1:Q --log DIR (defaults: MCAP on)",
+        "bytecode": "cached (PYTHONPYCACHEPREFIX, warmed by one launch of each)",
+        "launch_to_ready_s": summary([t for t, _ in ours]),
+        "rss_at_ready_mb": summary([r for _, r in ours], digits=2),
+        "floor": "python -c 'import numpy' (launch to a printed line; RSS then)",
+        "floor_start_s": summary([t for t, _ in floor]),
+        "floor_rss_mb": summary([r for _, r in floor], digits=2),
+        "without_bytecode_cache": {"launch_to_ready_s": round(uncached[0], 3), "rss_at_ready_mb": round(uncached[1], 2)},
+        "loadavg": loadavg(),
     }
 
 
@@ -273,28 +343,37 @@ def run(quick: bool) -> Figures:
         tempfile.TemporaryDirectory(prefix="bench-daemon10-") as d10,
         tempfile.TemporaryDirectory(prefix="bench-daemon50-") as d50,
         tempfile.TemporaryDirectory(prefix="bench-floors-") as df,
+        tempfile.TemporaryDirectory(prefix="bench-pycache-") as dc,
     ):
+        env = bytecode_env(Path(dc))
         if quick:  # everything side by side, floors included (quick checks completeness, not timing)
             with ThreadPoolExecutor(max_workers=4) as pool:
-                f10 = pool.submit(cpu_rss, Path(d10), window, 10.0)
-                f50 = pool.submit(cpu_rss, Path(d50), window, 50.0)
+                f10 = pool.submit(cpu_rss, Path(d10), window, 10.0, env)
+                f50 = pool.submit(cpu_rss, Path(d50), window, 50.0, env)
                 f_loop = pool.submit(sleep_loops, Path(df), 1, 50.0, window)
                 f_zenoh = pool.submit(one_way, Path(df), e2e_window - 1.0)  # e2e counts after 1 s of warm-up too
                 r10, r50 = f10.result(), f50.result()
                 loop_floor, zenoh_floor = f_loop.result(), f_zenoh.result()
             with tempfile.TemporaryDirectory(prefix="bench-e2e-") as de:
                 lat = e2e(Path(de), e2e_window)
+            with tempfile.TemporaryDirectory(prefix="bench-ready-") as dr:
+                ready = start_up(Path(dr), env, 2)
         else:  # one after the other, each floor right after its figure
-            r10 = cpu_rss(Path(d10), window, 10.0)
-            r50 = cpu_rss(Path(d50), window, 50.0)
+            r10 = cpu_rss(Path(d10), window, 10.0, env)
+            r50 = cpu_rss(Path(d50), window, 50.0, env)
             loop_floor = sleep_loops(Path(df), 1, 50.0, window)
             with tempfile.TemporaryDirectory(prefix="bench-e2e-") as de:
                 lat = e2e(Path(de), e2e_window)
             zenoh_floor = one_way(Path(df), e2e_window - 1.0)
+            with tempfile.TemporaryDirectory(prefix="bench-ready-") as dr:
+                ready = start_up(Path(dr), env)  # each launch beside its floor's
     fig = Figures()
     fig.top = {
         "daemon_cpu_percent_10hz": r10["usage"]["daemon"]["cpu_percent"],
         "daemon_rss_mb": r10["usage"]["daemon"]["rss_mb"],
+        "daemon_ready_s_p50": ready["launch_to_ready_s"]["p50"],
+        "floor_numpy_process_rss_mb": ready["floor_rss_mb"]["p50"],
+        "floor_numpy_process_start_s_p50": ready["floor_start_s"]["p50"],
         "loop_jitter_ms_p99_50hz": r50["jitter"].get("abs_period_error_ms", {}).get("p99", float("nan")),
         "e2e_latency_ms_p99": lat["publish_to_absorbed_ms"].get("p99", float("nan")),
         "floor_sleep_loop_50hz_period_error_ms_p99": loop_floor["abs_period_error_ms"].get("p99", float("nan")),
@@ -306,6 +385,7 @@ def run(quick: bool) -> Figures:
         "loop_jitter_source": "daemon flight log tick times (time.monotonic at tick start), ENGAGED ticks in the window",
         "rigs_concurrent": quick,
         "e2e_latency_detail": lat,
+        "daemon_ready_detail": ready,
         "sleep_loop_50hz_floor_detail": loop_floor,
         "zenoh_one_way_floor_detail": zenoh_floor,
     }
