@@ -178,6 +178,10 @@ class FastState(NamedTuple):
     last_sin: float = 0.0
 
 
+_LAST_SPEED = FastState._fields.index("last_speed_m_s")  # followed by last_yaw_rate_rad_s
+assert FastState._fields[_LAST_SPEED + 1] == "last_yaw_rate_rad_s"
+
+
 class FastOutput(NamedTuple):
     """What a tick computes (the fields of :class:`StepOutput`, as floats)."""
 
@@ -439,7 +443,8 @@ class FastPlanarController:
 
     def set_last_command(self, u_sent: np.ndarray) -> None:
         """The command actually sent (after envelope and ramp) drives the observers at the next tick."""
-        self._s = self._s._replace(last_speed_m_s=float(u_sent[0]), last_yaw_rate_rad_s=float(u_sent[1]))
+        s = self._s  # FastState(*fields) with the two replaced: NamedTuple._replace costs more than the tick's law
+        self._s = FastState(*s[:_LAST_SPEED], float(u_sent[0]), float(u_sent[1]), *s[_LAST_SPEED + 2 :])
 
     def step(
         self, pose: VehiclePose, target: TargetState, dt: float, nominal_m_s: float | None = None, k_eta: float | None = None

@@ -318,12 +318,16 @@ class InteractingCTModel(PlanarModel):
             return self._last[1]
         w0 = float(s.mu[0])
         _, P = mix_two(s.filters[0], s.filters[1], w0, self._reference_heading(s, w0))
-        out = self.motion_readout(s)._replace(cov=0.5 * (P + P.T))
+        out = self._combined(s, 0.5 * (P + P.T))
         self._last = (s, out)
         return out
 
     def motion_readout(self, s: IMMState) -> PlanarReadout:
         """The probability-weighted motion of :meth:`readout` without the moment-matched covariance (``cov`` None)."""
+        return self._combined(s, None)
+
+    def _combined(self, s: IMMState, cov: Array | None) -> PlanarReadout:
+        """The models' readouts weighted by their probabilities, with ``cov``."""
         m0, m1 = self.models
         o0, o1 = m0.readout(s.filters[0]), m1.readout(s.filters[1])
         w0 = float(s.mu[0])
@@ -339,7 +343,7 @@ class InteractingCTModel(PlanarModel):
             w0 * o0.v_north_m_s + w1 * o1.v_north_m_s,
             w0 * o0.v_east_m_s + w1 * o1.v_east_m_s,
             w0 * o0.yaw_rate_rad_s + w1 * o1.yaw_rate_rad_s,
-            None,  # type: ignore[arg-type]
+            cov,  # type: ignore[arg-type]
         )
 
     @staticmethod
