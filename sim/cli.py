@@ -11,7 +11,7 @@ import argparse
 import sys
 
 from rmpf_link.cli.dispatch import build_parser as build_subcommand_parser
-from rmpf_link.cli.dispatch import dispatch as dispatch_subcommand
+from rmpf_link.cli.dispatch import main as main_subcommand
 
 SUBCOMMANDS = {
     "vehicle": ("sim.vehicle_main", "SITL vehicle emulating an ArduPilot Rover/boat (or PX4) over MAVLink 2, or a DUNE LAUV over IMC"),
@@ -25,7 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return dispatch_subcommand(build_parser(), argv)
+    return main_subcommand("rmpf-sim", __doc__.splitlines()[0], SUBCOMMANDS, argv)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 from rmpf_link.cli.dispatch import build_parser as build_subcommand_parser
-from rmpf_link.cli.dispatch import dispatch as dispatch_subcommand
+from rmpf_link.cli.dispatch import main as main_subcommand
 
 SUBCOMMANDS = {
     "check-config": ("rmpf_link.cli.check_config", "validate a configuration file"),
@@ -27,4 +27,4 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return dispatch_subcommand(build_parser(), argv)
+    return main_subcommand("rmpf-link", __doc__.splitlines()[0], SUBCOMMANDS, argv)

@@ -36,6 +36,7 @@ the path's speed) its direction turns arbitrarily fast, yet nothing needs to tur
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -204,8 +205,13 @@ class Feasibility:
         return [r for r in self.reports if r.cannot_hold]
 
 
+@functools.lru_cache(maxsize=4)
 def assess(cfg: Config) -> Feasibility:
-    """The reports and the feasible gamma_dot_d of a whole :class:`~rmpf_link.config.Config` (``controller.target_bounds``)."""
+    """The reports and the feasible gamma_dot_d of a whole :class:`~rmpf_link.config.Config` (``controller.target_bounds``).
+
+    Kept for the last few configurations (a frozen ``Config`` is its own key): the daemon's
+    start-up check and the progress plan ask about the same one (~15 ms each).
+    """
     params = LawParams.from_config(cfg.controller)
     b = cfg.controller.target_bounds
     path = path_from_config(cfg.path)
@@ -237,4 +243,4 @@ def check_config(cfg: Config, source: str = "<config>") -> list[ChannelReport]:
     f = assess(cfg)
     for text in problem_texts(cfg, f):
         warnings.warn(f"{source}: {text}", FeasibilityWarning, stacklevel=2)
-    return f.reports
+    return list(f.reports)  # a copy: the cached assessment stays as it was
