@@ -1,8 +1,8 @@
 """What ``rmpf-link run`` loads: the top-level packages of a real daemon process, defaults and MCAP on.
 
 The daemon is started as the console script starts it (``rmpf_link.cli.main``) with the default
-configuration, only its ports chosen at run time; at READY it is stopped (SIGTERM) and, at exit,
-prints every package it imported. No scipy, filterpy or matplotlib (the Kalman filter is numpy,
+configuration, only its ports chosen at run time; right after its READY line (links open, the
+MCAP log started) it prints every module it has imported, and is stopped (SIGTERM). No scipy, filterpy or matplotlib (the Kalman filter is numpy,
 plots load only when drawn), no marine decoders unless the target is NMEA, no Foxglove
 WebSocket client, one pymavlink dialect beside the development one (CURRENT_MODE; not
 mavutil's MAVLink 1 "all" nor the common one of a MAVLink target), and Zenoh only when the
@@ -20,8 +20,13 @@ import pytest
 from tests.helpers.procs import Proc, free_port
 
 PROBE = (
-    "import atexit, json, sys\n"
-    "atexit.register(lambda: print('MODULES ' + json.dumps(sorted(sys.modules)), flush=True))\n"
+    "import builtins, json, sys\n"
+    "_print = builtins.print\n"
+    "def _probe(*a, **k):\n"
+    "    _print(*a, **k)\n"
+    "    if a and str(a[0]).startswith('READY'):\n"
+    "        _print('MODULES ' + json.dumps(sorted(sys.modules)), flush=True)\n"
+    "builtins.print = _probe\n"
     "from rmpf_link.cli import main\n"
     "sys.exit(main(sys.argv[1:]))\n"
 )
@@ -31,16 +36,15 @@ DIALECTS = {"pymavlink.dialects.v20.ardupilotmega", "pymavlink.dialects.v20.deve
 
 
 def loaded_by_run(tmp_path, target: str) -> list[str]:
-    """Every module name the daemon process had imported when it exited."""
+    """Every module name the daemon process had imported when it was READY."""
     daemon = Proc(["-c", PROBE, "run", "--mavlink", f"udpin:127.0.0.1:{free_port()}", "--target", target,
                    "--log", str(tmp_path / "log")])  # fmt: skip
     try:
-        assert daemon.wait_line("READY", 30.0), daemon.err
+        line = daemon.wait_line("MODULES ", 30.0)
     finally:
         rc = daemon.stop()
+    assert line is not None, (daemon.lines, daemon.err)
     assert rc == 0, daemon.err
-    line = daemon.wait_line("MODULES ", 5.0)
-    assert line is not None, daemon.lines
     return json.loads(line[len("MODULES ") :])
 
 
