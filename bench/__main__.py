@@ -30,7 +30,9 @@ with their ratios to the pymavlink parse and construct-and-pack baselines of the
 Issue 26 (in ``daemon``): ``daemon_ready_s_p50`` (``rmpf-link run`` with the defaults, MCAP on,
 launch to READY, 5 runs; goal <= 0.5 s), ``daemon_rss_mb`` <= 80 and ``daemon_cpu_percent_10hz``
 <= 1.5; RSS and start-up beside their floors, a bare ``python -c "import numpy"`` process
-(``floor_numpy_process_rss_mb``, ``floor_numpy_process_start_s_p50``), launched beside each daemon.
+(``floor_numpy_process_rss_mb``, ``floor_numpy_process_start_s_p50``), launched beside each daemon;
+CPU beside the cost of reading the same vehicle telemetry with bare pymavlink at 10 Hz
+(``floor_pymavlink_telemetry_cpu_percent``, :mod:`bench.mavfloor`).
 """
 
 from __future__ import annotations
@@ -118,6 +120,7 @@ FLOORS: dict[str, tuple[str, str]] = {
     "e2e_latency_ms_p99": ("floor_zenoh_one_way_ms_p99", "e2e_p99_over_floor"),
     "fleet_20_loop_jitter_ms_p99": ("floor_fleet_20_sleep_loops_10hz_period_error_ms_p99", "fleet_20_jitter_p99_over_floor"),
     "daemon_rss_mb": ("floor_numpy_process_rss_mb", "daemon_rss_over_floor"),
+    "daemon_cpu_percent_10hz": ("floor_pymavlink_telemetry_cpu_percent", "daemon_cpu_10hz_over_floor"),
     "daemon_ready_s_p50": ("floor_numpy_process_start_s_p50", "daemon_ready_p50_over_floor"),
 }
 FLOOR_KEYS = tuple(f for f, _ in FLOORS.values() if f not in REQUIRED_KEYS)
@@ -125,7 +128,7 @@ FLOOR_RATIO_KEYS = tuple(r for _, r in FLOORS.values())
 UNITS.update({
     "floor_sleep_loop_50hz_period_error_ms_p99": "ms", "floor_zenoh_one_way_ms_p99": "ms",
     "floor_fleet_20_sleep_loops_10hz_period_error_ms_p99": "ms", "floor_numpy_process_rss_mb": "MB",
-    "floor_numpy_process_start_s_p50": "s",
+    "floor_numpy_process_start_s_p50": "s", "floor_pymavlink_telemetry_cpu_percent": "% core",
 })  # fmt: skip
 
 PACKAGES = ("rmpf-link", "numpy", "scipy", "filterpy", "pymavlink", "eclipse-zenoh", "PyYAML", "orjson", "foxglove-sdk", "mcap")

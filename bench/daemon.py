@@ -25,6 +25,9 @@ window starts once the flight log shows ENGAGED (setpoints streaming).
   launched here (the rigs' too) and the floor, as for an installed package (pip compiles it at
   install; :func:`bytecode_env`, warmed by one launch of each first); one daemon launch without
   the cache is given beside them.
+* The CPU figure's floor (issue 26): the same vehicle telemetry (a vehicle process with the 10 Hz
+  rig's configuration) received and parsed by a bare pymavlink reader woken at 10 Hz
+  (:mod:`bench.mavfloor`), its CPU % measured as the daemon's, right after the 10 Hz rig.
 * Floors, measured in the same run right after their figures (``--quick``: beside them), so a
   busy machine shows in the floor as well as in the figure: a bare 50 Hz sleep loop process (:func:`bench.common.sleep_loops`, the
   same |period error| statistic) for the 50 Hz jitter, and the Zenoh one-way latency between
@@ -130,6 +133,24 @@ class Rig:
         out = json.loads(summary_path.read_text()) if summary_path.exists() else {}
         out["exit_code"] = rc
         return out
+
+
+def telemetry_floor(work: Path, window_s: float, env: dict[str, str] | None = None) -> dict[str, Any]:
+    """The floor of ``daemon_cpu_percent_10hz``: the 10 Hz rig's vehicle telemetry read by :mod:`bench.mavfloor`."""
+    cfg = write_yaml(work / "floor.yaml", config(10.0))
+    port = free_port()
+    reader = Child("mavfloor", [PYTHON, "-m", "bench.mavfloor", "--listen", f"udpin:127.0.0.1:{port}", "--rate", "10"], work, env)
+    children = [reader]
+    try:
+        reader.wait_line("READY", 30.0)
+        vehicle = Child("floor_vehicle", cli("rmpf-sim", "vehicle", "--config", str(cfg), "--mavlink", f"udpout:127.0.0.1:{port}"), work)
+        children.append(vehicle)
+        vehicle.wait_line("READY", 30.0)
+        time.sleep(1.0)  # past the vehicle's start
+        usage = measure_window({"reader": reader.pid, "vehicle": vehicle.pid}, window_s)
+    finally:
+        stop_all(children)
+    return {"what": "python -m bench.mavfloor: pymavlink udpin recv + parse_buffer, woken at 10 Hz, 1 Hz heartbeat", "usage": usage}
 
 
 def period_errors(ticks: list[dict[str, Any]], rate_hz: float, t_from: float, t_to: float) -> dict[str, Any]:
@@ -354,12 +375,14 @@ def run(quick: bool) -> Figures:
                 f_zenoh = pool.submit(one_way, Path(df), e2e_window - 1.0)  # e2e counts after 1 s of warm-up too
                 r10, r50 = f10.result(), f50.result()
                 loop_floor, zenoh_floor = f_loop.result(), f_zenoh.result()
+            cpu_floor = telemetry_floor(Path(df), window, env)
             with tempfile.TemporaryDirectory(prefix="bench-e2e-") as de:
                 lat = e2e(Path(de), e2e_window)
             with tempfile.TemporaryDirectory(prefix="bench-ready-") as dr:
                 ready = start_up(Path(dr), env, 2)
         else:  # one after the other, each floor right after its figure
             r10 = cpu_rss(Path(d10), window, 10.0, env)
+            cpu_floor = telemetry_floor(Path(df), window, env)
             r50 = cpu_rss(Path(d50), window, 50.0, env)
             loop_floor = sleep_loops(Path(df), 1, 50.0, window)
             with tempfile.TemporaryDirectory(prefix="bench-e2e-") as de:
@@ -372,6 +395,7 @@ def run(quick: bool) -> Figures:
         "daemon_cpu_percent_10hz": r10["usage"]["daemon"]["cpu_percent"],
         "daemon_rss_mb": r10["usage"]["daemon"]["rss_mb"],
         "daemon_ready_s_p50": ready["launch_to_ready_s"]["p50"],
+        "floor_pymavlink_telemetry_cpu_percent": cpu_floor["usage"]["reader"]["cpu_percent"],
         "floor_numpy_process_rss_mb": ready["floor_rss_mb"]["p50"],
         "floor_numpy_process_start_s_p50": ready["floor_start_s"]["p50"],
         "loop_jitter_ms_p99_50hz": r50["jitter"].get("abs_period_error_ms", {}).get("p99", float("nan")),
@@ -386,6 +410,7 @@ def run(quick: bool) -> Figures:
         "rigs_concurrent": quick,
         "e2e_latency_detail": lat,
         "daemon_ready_detail": ready,
+        "telemetry_cpu_floor_detail": cpu_floor,
         "sleep_loop_50hz_floor_detail": loop_floor,
         "zenoh_one_way_floor_detail": zenoh_floor,
     }

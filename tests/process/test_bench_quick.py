@@ -46,6 +46,7 @@ def test_quick_bench_writes_every_required_number(tmp_path):
         "floor_sleep_loop_50hz_period_error_ms_p99", "floor_zenoh_one_way_ms_p99",
         "floor_fleet_20_sleep_loops_10hz_period_error_ms_p99",
         "floor_numpy_process_rss_mb", "floor_numpy_process_start_s_p50",  # issue 26: RSS and start-up
+        "floor_pymavlink_telemetry_cpu_percent",  # issue 26: CPU
     }  # fmt: skip
     assert expected_floors <= set(FLOOR_KEYS)
     for goal, (floor, ratio) in FLOORS.items():
