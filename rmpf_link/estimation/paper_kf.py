@@ -59,16 +59,7 @@ class PaperCVModel(PlanarModel):
     """F, Q, H, R, P0 of Sec. IV-B as pure functions; ``(x, P)`` in, ``(x, P)`` out."""
 
     def __init__(self, cfg: EstimatorConfig) -> None:
-        var = (cfg.process_var_pos, cfg.process_var_pos, cfg.process_var_heading)
-        self._q4 = np.zeros((_N, _N))  # coefficient of dt^4/4
-        self._q3 = np.zeros((_N, _N))  # coefficient of dt^3/2
-        self._q2 = np.zeros((_N, _N))  # coefficient of dt^2
-        self._shift = np.zeros((_N, _N))  # F = I + dt * shift
-        for (i, j), v in zip(_RATE_OF, var):
-            self._q4[i, i] = v
-            self._q3[i, j] = self._q3[j, i] = v
-            self._q2[j, j] = v
-            self._shift[i, j] = 1.0
+        self._var = (cfg.process_var_pos, cfg.process_var_pos, cfg.process_var_heading)  # per axis pair of _RATE_OF
         self.R = np.diag([cfg.meas_var_pos_m2, cfg.meas_var_pos_m2, cfg.meas_var_heading_rad2])
         self._var_pos, self._var_heading = cfg.meas_var_pos_m2, cfg.meas_var_heading_rad2
         self._var_vel, self._var_rate = cfg.meas_var_vel_m2_s2, cfg.meas_var_yaw_rate_rad2_s2
@@ -94,8 +85,12 @@ class PaperCVModel(PlanarModel):
         two are equal).
         """
         if dt != self._cache_dt:
-            F = np.eye(_N) + dt * self._shift
-            Q = (0.25 * dt**4) * self._q4 + (0.5 * dt**3) * self._q3 + (dt * dt) * self._q2
+            F = np.eye(_N)
+            Q = np.zeros((_N, _N))
+            c4, c3, c2 = 0.25 * dt**4, 0.5 * dt**3, dt * dt
+            for (i, j), v in zip(_RATE_OF, self._var):  # each entry of a pair's block set on its own (no matrix sums)
+                F[i, j] = dt
+                Q[i, i], Q[i, j], Q[j, i], Q[j, j] = c4 * v, c3 * v, c3 * v, c2 * v
             self._cache_dt, self._cache_fq = dt, (F, Q)
         return self._cache_fq
 
