@@ -1,4 +1,4 @@
-"""The Ackermann rover and the thrust-driven multicopter plants (sim/plants.py), against closed forms."""
+"""The Ackermann rover and the thrust-driven multicopter plants (sim/plants/), against closed forms."""
 
 from __future__ import annotations
 

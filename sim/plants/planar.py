@@ -1,6 +1,4 @@
-"""Vehicle plants for the SITL: kinematics (1) of Reis et al. with the autopilot's inner loop.
-
-The plants, all pure functions of explicit state, command and disturbance:
+"""The planar plants: kinematics (1) of Reis et al. (n = 2) with the autopilot's first-order inner loop.
 
 * **unicycle** (the paper's planar vehicle), state ``(north_m, east_m, heading_rad,
   speed_m_s, yaw_rate_rad_s)``::
@@ -23,41 +21,19 @@ The plants, all pure functions of explicit state, command and disturbance:
 
       psi' = sat_b(r) + d_w,   r' = (sat_b(sat(r_c)) - r) / tau_r          (:func:`step_planar`)
 
-* **ned3d** (an ROV), state ``(north_m, east_m, down_m, heading_rad, vel_n_m_s, vel_e_m_s,
-  vel_d_m_s, yaw_rate_rad_s)`` where ``vel_*`` is the velocity through the fluid::
-
-      p' = v + d,   psi' = r + d_w,   v' = (sat(v_c) - v) / tau_v,   r' = (sat(r_c) - r) / tau_r
-
-* **multicopter**, a rigid body driven by thrust (:func:`step_multicopter`): the autopilot
-  commands an acceleration a_c (the thrust beyond hover over the mass, NED), which the vehicle
-  realises through its attitude (horizontal: a tilt, lag tau_att) and its collective thrust
-  (vertical, lag tau_thr), against a linear drag k on the velocity through the air::
-
-      p' = v + d,   v' = a - k v,   a' = (a_c - a) / tau,   psi' = r + d_w,   r' = (sat(r_c) - r) / tau_r
-
-``sat`` clips the forward speed to [speed_min, speed_max] (planar; a command below
-``motor_cutoff`` stops the motor: 0), the horizontal speed to speed_max and the vertical one to vertical_speed_max (ned3d), the yaw rate to
-+-yaw_rate_max. The disturbance (current d, rotational d_w) is held constant over one
-step; :class:`DisturbanceProcess` generates it (constant + Gauss-Markov current + 1-cos
-gusts, seeded). Integration: classical fixed-step RK4.
+``sat`` clips the forward speed to [speed_min, speed_max] (a command below ``motor_cutoff``
+stops the motor: 0) and the yaw rate to +-yaw_rate_max.
 """
 
 from __future__ import annotations
 
 import math
-import random
 from dataclasses import dataclass
-from typing import Callable, NamedTuple, Sequence
+from typing import NamedTuple, Sequence
 
-from rmpf_link.model.geometry import TWO_PI, wrap_angle_rad
-
-
-def clip(x: float, lo: float, hi: float) -> float:
-    """x limited to [lo, hi]."""
-    return lo if x < lo else hi if x > hi else x
-
-
-# ----------------------------------------------------------------------------- planar
+from rmpf_link.model.geometry import wrap_angle_rad
+from sim.plants.disturbances import Disturbance
+from sim.plants.integration import clip, rk4
 
 
 @dataclass(frozen=True, slots=True)
@@ -87,14 +63,6 @@ class PlanarCommand(NamedTuple):
     speed_m_s: float
     yaw_rate_rad_s: float
 
-
-class Disturbance(NamedTuple):
-    """Kinematic disturbance held over a step: current d_v (NED, m/s) and rotational d_w (rad/s)."""
-
-    current_n_m_s: float = 0.0
-    current_e_m_s: float = 0.0
-    current_d_m_s: float = 0.0
-    d_omega_rad_s: float = 0.0
 
 
 def saturate_speed(p: PlanarParams, speed_cmd_m_s: float) -> float:
@@ -183,16 +151,6 @@ def planar_rk4(
         yaw_rate_rad_s + s * (k1r + 2.0 * (k2r + k3r) + k4r),
     )
 
-
-def rk4(f: Callable[[Sequence[float]], Sequence[float]], x: Sequence[float], dt_s: float) -> list[float]:
-    """One classical RK4 step of x' = f(x), the inputs held over the step."""
-    h2 = 0.5 * dt_s
-    k1 = f(x)
-    k2 = f([xi + h2 * ki for xi, ki in zip(x, k1)])
-    k3 = f([xi + h2 * ki for xi, ki in zip(x, k2)])
-    k4 = f([xi + dt_s * ki for xi, ki in zip(x, k3)])
-    s = dt_s / 6.0
-    return [xi + s * (a + 2.0 * (b + c) + e) for xi, a, b, c, e in zip(x, k1, k2, k3, k4)]
 
 
 def ackermann_turn_rate(speed_m_s: float, yaw_rate_rad_s: float, inv_min_turn_radius: float) -> float:
@@ -322,235 +280,3 @@ def lauv_depth_step(depth_m: float, depth_cmd_m: float, dt_s: float) -> tuple[fl
         z = depth_m + math.copysign(w_max * dt_s, err)
     z = max(z, 0.0)
     return z, (z - depth_m) / dt_s
-
-
-# ----------------------------------------------------------------------------- 3D
-
-
-@dataclass(frozen=True, slots=True)
-class Ned3dParams:
-    """Inner-loop lags and limits of the NED-velocity plant."""
-
-    tau_speed_s: float = 1.0
-    tau_yaw_rate_s: float = 0.5
-    speed_max_m_s: float = 2.5  # horizontal
-    vertical_speed_max_m_s: float = 1.0
-    yaw_rate_max_rad_s: float = 0.6
-
-
-class Ned3dState(NamedTuple):
-    north_m: float
-    east_m: float
-    down_m: float
-    heading_rad: float
-    vel_n_m_s: float  # velocity through the fluid, NED
-    vel_e_m_s: float
-    vel_d_m_s: float
-    yaw_rate_rad_s: float
-
-
-class Ned3dCommand(NamedTuple):
-    vel_n_m_s: float
-    vel_e_m_s: float
-    vel_d_m_s: float
-    yaw_rate_rad_s: float
-
-
-def saturate_ned3d(p: Ned3dParams, u: Ned3dCommand) -> Ned3dCommand:
-    """Horizontal speed scaled down to ``speed_max``, vertical and yaw rate clipped."""
-    vn, ve = u.vel_n_m_s, u.vel_e_m_s
-    h = math.hypot(vn, ve)
-    if h > p.speed_max_m_s:
-        k = p.speed_max_m_s / h
-        vn, ve = vn * k, ve * k
-    w, r = p.vertical_speed_max_m_s, p.yaw_rate_max_rad_s
-    return Ned3dCommand(vn, ve, clip(u.vel_d_m_s, -w, w), clip(u.yaw_rate_rad_s, -r, r))
-
-
-def step_ned3d(p: Ned3dParams, x: Ned3dState, u: Ned3dCommand, d: Disturbance, dt_s: float) -> Ned3dState:
-    """One RK4 step of the NED-velocity plant (linear, so RK4 is exact up to O(dt^5))."""
-    c = saturate_ned3d(p, u)
-    cmd = (c.vel_n_m_s, c.vel_e_m_s, c.vel_d_m_s, c.yaw_rate_rad_s)
-    lag = (x.vel_n_m_s, x.vel_e_m_s, x.vel_d_m_s, x.yaw_rate_rad_s)
-    taus = (p.tau_speed_s, p.tau_speed_s, p.tau_speed_s, p.tau_yaw_rate_s)
-    # each lag y' = (c - y)/tau advanced by RK4, and its RK4 integral for the position/heading
-    new_lag = []
-    integral = []
-    for y, cy, tau in zip(lag, cmd, taus):
-        k1 = (cy - y) / tau
-        k2 = (cy - (y + 0.5 * dt_s * k1)) / tau
-        k3 = (cy - (y + 0.5 * dt_s * k2)) / tau
-        k4 = (cy - (y + dt_s * k3)) / tau
-        new_lag.append(y + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
-        # positions: p' = y(t) + d with y at the RK4 stages y, y+h/2 k1, y+h/2 k2, y+h k3
-        integral.append(dt_s / 6.0 * (y + 2.0 * (y + 0.5 * dt_s * k1) + 2.0 * (y + 0.5 * dt_s * k2) + y + dt_s * k3))
-    return Ned3dState(
-        x.north_m + integral[0] + dt_s * d.current_n_m_s,
-        x.east_m + integral[1] + dt_s * d.current_e_m_s,
-        x.down_m + integral[2] + dt_s * d.current_d_m_s,
-        wrap_angle_rad(x.heading_rad + integral[3] + dt_s * d.d_omega_rad_s),
-        new_lag[0],
-        new_lag[1],
-        new_lag[2],
-        new_lag[3],
-    )
-
-
-def ned3d_ground_velocity(x: Ned3dState, d: Disturbance) -> tuple[float, float, float, float]:
-    """True velocity over ground (north, east, down) in m/s and true yaw rate (rad/s)."""
-    return (
-        x.vel_n_m_s + d.current_n_m_s,
-        x.vel_e_m_s + d.current_e_m_s,
-        x.vel_d_m_s + d.current_d_m_s,
-        x.yaw_rate_rad_s + d.d_omega_rad_s,
-    )
-
-
-# ----------------------------------------------------------------------------- multicopter
-
-MULTICOPTER_THRUST_LAG_S = 0.05  # collective thrust (motor spin-up) response: the vertical acceleration's lag
-
-
-@dataclass(frozen=True, slots=True)
-class MulticopterParams:
-    """The thrust-driven multicopter (module doc): attitude and thrust lags, linear drag, yaw-rate loop."""
-
-    attitude_lag_s: float = 0.15  # tilt response: the horizontal acceleration's lag
-    thrust_lag_s: float = MULTICOPTER_THRUST_LAG_S
-    drag_1_s: float = 1.0  # linear drag / mass (PX4's SIH quadrotor: 1 N/(m/s) on 1 kg)
-    tau_yaw_rate_s: float = 0.5
-    yaw_rate_max_rad_s: float = 0.6
-
-
-class MulticopterState(NamedTuple):
-    north_m: float
-    east_m: float
-    down_m: float
-    heading_rad: float
-    vel_n_m_s: float  # velocity through the air, NED
-    vel_e_m_s: float
-    vel_d_m_s: float
-    acc_n_m_s2: float  # the thrust's acceleration beyond hover, NED (horizontal: the tilt)
-    acc_e_m_s2: float
-    acc_d_m_s2: float
-    yaw_rate_rad_s: float
-
-
-class MulticopterCommand(NamedTuple):
-    acc_n_m_s2: float
-    acc_e_m_s2: float
-    acc_d_m_s2: float
-    yaw_rate_rad_s: float
-
-
-def step_multicopter(
-    p: MulticopterParams, x: MulticopterState, u: MulticopterCommand, d: Disturbance, dt_s: float
-) -> MulticopterState:
-    """One RK4 step of the multicopter (module doc): p' = v + d, v' = a - k v, a' = (a_c - a)/tau, yaw-rate lag.
-
-    The yaw-rate command is clipped to +-yaw_rate_max; the heading is wrapped to [-pi, pi).
-    """
-    k = p.drag_1_s
-    inv_att, inv_thr, inv_r = 1.0 / p.attitude_lag_s, 1.0 / p.thrust_lag_s, 1.0 / p.tau_yaw_rate_s
-    rmax = p.yaw_rate_max_rad_s
-    an, ae, ad, rc = u.acc_n_m_s2, u.acc_e_m_s2, u.acc_d_m_s2, clip(u.yaw_rate_rad_s, -rmax, rmax)
-    dn, de, dd, dw = d
-
-    def f(s: Sequence[float]) -> tuple[float, ...]:
-        _, _, _, _, vn, ve, vd, a_n, a_e, a_d, r = s
-        return (
-            vn + dn, ve + de, vd + dd, r + dw,
-            a_n - k * vn, a_e - k * ve, a_d - k * vd,
-            (an - a_n) * inv_att, (ae - a_e) * inv_att, (ad - a_d) * inv_thr,
-            (rc - r) * inv_r,
-        )  # fmt: skip
-
-    y = rk4(f, x, dt_s)
-    y[3] = wrap_angle_rad(y[3])
-    return MulticopterState(*y)
-
-
-# ----------------------------------------------------------------------------- disturbances
-
-
-@dataclass(frozen=True, slots=True)
-class DisturbanceParams:
-    """Current = constant + first-order Gauss-Markov (per horizontal axis) + 1-cos gusts; d_w constant."""
-
-    current_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    varying_sigma_m_s: float = 0.0  # stationary std of the slowly varying part, per horizontal axis
-    varying_tau_s: float = 300.0  # its correlation time
-    gust_amplitude_m_s: float = 0.0  # peak speed of one gust (random horizontal direction)
-    gust_duration_s: float = 5.0
-    gust_mean_interval_s: float = 60.0  # mean time between gusts (exponential)
-    d_omega_rad_s: float = 0.0
-    seed: int = 0
-
-
-def gust_speed_m_s(t_since_start_s: float, duration_s: float, amplitude_m_s: float) -> float:
-    """1-cos gust profile: A/2 (1 - cos(2 pi t / T)) on [0, T], zero outside."""
-    if t_since_start_s < 0.0 or t_since_start_s > duration_s:
-        return 0.0
-    return 0.5 * amplitude_m_s * (1.0 - math.cos(TWO_PI * t_since_start_s / duration_s))
-
-
-def gauss_markov_step(x: float, phi: float, sigma: float, xi: float) -> float:
-    """Exact discretisation of x' = -x/tau + w: x_k+1 = phi x_k + sigma sqrt(1 - phi^2) xi, phi = exp(-dt/tau)."""
-    return phi * x + sigma * math.sqrt(1.0 - phi * phi) * xi
-
-
-class DisturbanceProcess:
-    """The disturbance signal over time, reproducible by ``seed``; ``sample(t, dt)`` advances it.
-
-    The varying current starts at zero; gust arrival times are exponential with the
-    configured mean interval. ``enabled = False`` (e.g. a disarmed ArduPilot SITL) yields
-    zero disturbance while the random processes keep running, so a run is reproducible
-    whatever the arming times.
-    """
-
-    def __init__(self, params: DisturbanceParams) -> None:
-        self.params = params
-        self._rng = random.Random(params.seed)
-        self._gm_n = 0.0
-        self._gm_e = 0.0
-        self._phi_dt = -1.0
-        self._phi = 1.0
-        self._gust_start_s = self._next_gust(0.0) if params.gust_amplitude_m_s > 0.0 else math.inf
-        self._gust_dir_rad = self._rng.uniform(-math.pi, math.pi)
-        cn, ce, cd = params.current_ned_m_s
-        self._const = Disturbance(cn, ce, cd, params.d_omega_rad_s)
-        self._static = params.varying_sigma_m_s <= 0.0 and params.gust_amplitude_m_s <= 0.0
-        self.current = self._const
-
-    def _next_gust(self, after_s: float) -> float:
-        return after_s + self._rng.expovariate(1.0 / self.params.gust_mean_interval_s)
-
-    def sample(self, t_s: float, dt_s: float, enabled: bool = True) -> Disturbance:
-        """Advance to time ``t_s`` (by one step of ``dt_s``) and return the disturbance to hold."""
-        p = self.params
-        if self._static:
-            self.current = self._const if enabled else _ZERO
-            return self.current
-        n, e = self._const.current_n_m_s, self._const.current_e_m_s
-        if p.varying_sigma_m_s > 0.0:
-            if dt_s != self._phi_dt:
-                self._phi_dt, self._phi = dt_s, math.exp(-dt_s / p.varying_tau_s)
-            g = self._rng.gauss
-            self._gm_n = gauss_markov_step(self._gm_n, self._phi, p.varying_sigma_m_s, g(0.0, 1.0))
-            self._gm_e = gauss_markov_step(self._gm_e, self._phi, p.varying_sigma_m_s, g(0.0, 1.0))
-            n += self._gm_n
-            e += self._gm_e
-        if t_s >= self._gust_start_s:
-            since = t_s - self._gust_start_s
-            if since > p.gust_duration_s:
-                self._gust_start_s = self._next_gust(t_s)
-                self._gust_dir_rad = self._rng.uniform(-math.pi, math.pi)
-            else:
-                g_speed = gust_speed_m_s(since, p.gust_duration_s, p.gust_amplitude_m_s)
-                n += g_speed * math.cos(self._gust_dir_rad)
-                e += g_speed * math.sin(self._gust_dir_rad)
-        self.current = Disturbance(n, e, self._const.current_d_m_s, self._const.d_omega_rad_s) if enabled else _ZERO
-        return self.current
-
-
-_ZERO = Disturbance()
