@@ -12,8 +12,8 @@ Four dialects, chosen by ``VehicleSimConfig.dialect`` (``docs/sitl.md``, "What i
   ``lauv``), over IMC, not MAVLink: everything below but the last paragraph is about the MAVLink dialects.
 
 What every dialect does alike lives in :mod:`sim.autopilot.base` (message handling, commands,
-arming, modes, stream rates, the parameter protocol, signing) and :mod:`sim.autopilot.messages`
-(what it sends); :mod:`sim.autopilot.guidance` holds the autopilots' own position and heading
+arming, modes, signing), :mod:`sim.autopilot.params` (the parameter protocol),
+:mod:`sim.autopilot.streams` (stream rates) and :mod:`sim.autopilot.messages` (what it sends); :mod:`sim.autopilot.guidance` holds the autopilots' own position and heading
 loops (:mod:`sim.autopilot.multicopter` the multicopters' position controllers),
 :mod:`sim.autopilot.state` the navigation state in and the plant command out.
 

@@ -1,7 +1,8 @@
-"""The dialect-independent autopilot: message handling, commands, arming, modes, streams, parameters.
+"""The dialect-independent autopilot: message handling, commands, arming, modes, the EKF failsafe.
 
 :class:`Autopilot` answers what every dialect answers alike (``docs/sitl.md``, "What it
-emulates"); a dialect (:mod:`sim.autopilot.rover`, :mod:`sim.autopilot.px4`,
+emulates"), with the parameter protocol (:mod:`sim.autopilot.params`) and the telemetry streams'
+schedule (:mod:`sim.autopilot.streams`) mixed in; a dialect (:mod:`sim.autopilot.rover`, :mod:`sim.autopilot.px4`,
 :mod:`sim.autopilot.sub`) defines its modes, how it reads setpoints and how it controls the plant.
 """
 
@@ -17,8 +18,6 @@ from rmpf_link.model.geodesy import GeoOrigin
 from sim.autopilot.ekf import CLEARED, FAILSAFE, USING_GPS, Ekf
 from sim.autopilot.guidance import StationKeeper
 from sim.autopilot.messages import (
-    DATA_STREAMS,
-    MAX_STREAM_RATE_HZ,
     MSG_ATTITUDE,
     MSG_AUTOPILOT_VERSION,
     MSG_EKF_STATUS_REPORT,
@@ -29,19 +28,16 @@ from sim.autopilot.messages import (
     MSG_LOCAL_POSITION_NED,
     MSG_SYS_STATUS,
     MSG_VFR_HUD,
-    REQUESTABLE,
-    STREAMABLE,
-    MessageBuilder,
     Msg,
     version_word,
 )
+from sim.autopilot.params import ParameterProtocol, ParamTable
 from sim.autopilot.state import Actuation, NavState
+from sim.autopilot.streams import StreamSchedule
 
 FORCE_ARM_MAGIC = 21196.0
-TIME_EPS_S = 1e-9  # streams due within this are sent now (times on a dt grid are inexact)
 USING_GPS_TEXT = "EKF3 IMU0 is using GPS"
 EKF_WARNING_PERIOD_S = 30.0  # ArduPilot's EKF_CHECK_WARNING_TIME: "EKF variance" at most this often
-GPS_PARAM = "SIM_GPS1_ENABLE"  # ArduPilot SITL's GPS switch (0 off, 1 on)
 
 # HEARTBEAT type by plant: the unicycle is a skid-steer rover (it pivots), the ackermann a car-like
 # rover (front-wheel steering), the boat steers with a rudder
@@ -53,25 +49,13 @@ MAV_TYPE_OF_PLANT = {
     "multicopter": mav.MAV_TYPE_QUADROTOR,
 }
 
-# parameters: name -> (value, MAV_PARAM_TYPE), in the order PARAM_REQUEST_LIST sends them
-ParamTable = dict[str, tuple[float, int]]
-PARAM_INT8 = mav.MAV_PARAM_TYPE_INT8
-PARAM_INT16 = mav.MAV_PARAM_TYPE_INT16
-PARAM_INT32 = mav.MAV_PARAM_TYPE_INT32
-PARAM_REAL32 = mav.MAV_PARAM_TYPE_REAL32
-
-
-def ardupilot_ekf_params() -> ParamTable:
-    """ArduPilot's EKF-check threshold (0 disables the check) and its SITL's GPS switch, as every ArduPilot dialect has them."""
-    return {"FS_EKF_THRESH": (0.8, PARAM_REAL32), GPS_PARAM: (1.0, PARAM_INT8)}
-
 
 def is_signed_frame(raw: bytes | bytearray) -> bool:
     """True if a raw MAVLink 2 frame carries a signature (incompat flag bit 0)."""
     return len(raw) > 2 and raw[0] == 0xFD and bool(raw[2] & mav.MAVLINK_IFLAG_SIGNED)
 
 
-class Autopilot(MessageBuilder):
+class Autopilot(ParameterProtocol, StreamSchedule):
     """Dialect-independent behaviour; subclasses define modes, setpoints and control.
 
     Public: :meth:`handle` (one incoming message -> replies), :meth:`update` (every control
@@ -226,28 +210,6 @@ class Autopilot(MessageBuilder):
             return []
         return []
 
-    def _param_set(self, name: str, wire_value: float, t_s: float) -> list[Msg]:
-        """PARAM_SET: an existing parameter takes the value (its type kept) and is echoed as PARAM_VALUE.
-
-        An unknown name, or a value that is not finite, gets no reply (as ArduPilot: the sender
-        times out and sees the value unchanged). SIM_GPS1_ENABLE switches the GPS at ``t_s``.
-        """
-        if name not in self.params or not math.isfinite(wire_value):
-            return []
-        _, param_type = self.params[name]
-        value = self._param_from_wire(wire_value, param_type)
-        self.params[name] = (value, param_type)
-        self.counters["param_sets"] += 1
-        if name == GPS_PARAM:
-            self.ekf.set_gps(value != 0.0, t_s)
-        return [self._param_value(self._param_index[name])]
-
-    def set_gps(self, enabled: bool, t_s: float) -> None:
-        """Switch the GPS off or on at ``t_s`` (the lockstep World's switch; SIM_GPS1_ENABLE follows)."""
-        self.ekf.set_gps(enabled, t_s)
-        if GPS_PARAM in self.params:
-            self.params[GPS_PARAM] = (1.0 if enabled else 0.0, self.params[GPS_PARAM][1])
-
     def _on_pilot_input(self, t_s: float) -> None:
         """A pilot's MANUAL_CONTROL arrived (ArduSub's pilot-input failsafe listens for it)."""
 
@@ -297,30 +259,6 @@ class Autopilot(MessageBuilder):
     def _ekf_failsafe_mode(self) -> int | None:
         """The mode the EKF failsafe switches to now, or None (no action: the mode stays)."""
         return None
-
-    @property
-    def next_telemetry_s(self) -> float:
-        """When the next stream is due (within ``TIME_EPS_S``)."""
-        return self._next_min_s - TIME_EPS_S
-
-    def telemetry(self, t_s: float, nav: NavState) -> list[Msg]:
-        """The streamed messages due at ``t_s`` (each stream on its own schedule, no catch-up bursts)."""
-        out: list[Msg] = []
-        nxt = self._next_s
-        t_due = t_s + TIME_EPS_S
-        for msg_id, due in nxt.items():
-            if due <= t_due:
-                m = self._builders[msg_id](t_s, nav)
-                if m is not None:
-                    out.append(m)
-                due += self._interval_s[msg_id]
-                nxt[msg_id] = due if due > t_due else t_s + self._interval_s[msg_id]
-        self._next_min_s = min(nxt.values(), default=math.inf)
-        return out
-
-    def message_interval_s(self, msg_id: int) -> float:
-        """The stream interval of a message, 0 if not streamed."""
-        return self._interval_s.get(msg_id, 0.0)
 
     # ------------------------------------------------------------------ dialect hooks
 
@@ -416,46 +354,6 @@ class Autopilot(MessageBuilder):
             self._enter_mode(self.custom_mode, t_s, nav)  # targets start where the vehicle is when armed
         return mav.MAV_RESULT_ACCEPTED, []
 
-    def _set_rate(self, msg_id: int, rate_hz: float, t_s: float) -> None:
-        if rate_hz > 0.0:
-            iv = 1.0 / min(rate_hz, MAX_STREAM_RATE_HZ)
-            self._interval_s[msg_id] = iv
-            self._next_s[msg_id] = min(self._next_s.get(msg_id, t_s), t_s + iv)
-        else:
-            self._interval_s.pop(msg_id, None)
-            self._next_s.pop(msg_id, None)
-        self._next_min_s = min(self._next_s.values(), default=math.inf)
-
-    def _streamable(self, msg_id: int) -> bool:
-        return msg_id in STREAMABLE or msg_id in self.extra_streams
-
-    def _set_message_interval(self, msg_id: int, interval_us: float, t_s: float) -> int:
-        if not self._streamable(msg_id):
-            return mav.MAV_RESULT_DENIED
-        if interval_us == 0.0:  # default rate
-            self._set_rate(msg_id, self._default_rate_hz.get(msg_id, 0.0), t_s)
-        elif interval_us < 0.0:  # disable
-            self._set_rate(msg_id, 0.0, t_s)
-        else:
-            self._set_rate(msg_id, 1e6 / interval_us, t_s)
-        return mav.MAV_RESULT_ACCEPTED
-
-    def _request_data_stream(self, stream_id: int, rate_hz: int, start_stop: int, t_s: float) -> None:
-        groups = DATA_STREAMS.values() if stream_id == mav.MAV_DATA_STREAM_ALL else [DATA_STREAMS.get(stream_id, ())]
-        rate = float(rate_hz) if start_stop else 0.0
-        for group in groups:
-            for msg_id in group:
-                if self._streamable(msg_id):
-                    self._set_rate(msg_id, rate, t_s)
-
-    def _request_message(self, msg_id: int, t_s: float, nav: NavState) -> tuple[int, list[Msg]]:
-        if msg_id not in REQUESTABLE and msg_id not in self.extra_streams:
-            return mav.MAV_RESULT_DENIED, []
-        m = self._builders[msg_id](t_s, nav)
-        if m is None:  # e.g. home or origin not set yet
-            return mav.MAV_RESULT_FAILED, []
-        return mav.MAV_RESULT_ACCEPTED, [m]
-
     def _accept(self, t_s: float, **fields: float | int | str) -> None:
         self.counters["setpoints_accepted"] += 1
         fields["t_s"] = t_s
@@ -469,19 +367,6 @@ class Autopilot(MessageBuilder):
         self.counters["setpoints_rejected"] += 1
         return [self._text(mav.MAV_SEVERITY_WARNING, text)] if text else []
 
-    def _param_wire_value(self, value: float, param_type: int) -> float:
-        """PARAM_VALUE.param_value: ArduPilot casts every value to a float."""
-        return value
-
-    def _param_from_wire(self, wire_value: float, param_type: int) -> float:
-        """The value a PARAM_SET carries (ArduPilot: a float cast; integers rounded)."""
-        return wire_value if param_type == PARAM_REAL32 else float(round(wire_value))
-
-    def _param_value(self, index: int) -> Msg:
-        name = self._param_names[index]
-        value, param_type = self.params[name]
-        wire = self._param_wire_value(value, param_type)
-        return self._stamp(mav.MAVLink_param_value_message(name.encode(), wire, param_type, len(self._param_names), index))
 
 
 class RequiresPositionRefusal:

@@ -17,7 +17,7 @@ import math
 
 from rmpf_link.config.sim import VehicleSimConfig
 from rmpf_link.model.geometry import wrap_angle_rad
-from sim.autopilot.base import PARAM_INT8, PARAM_REAL32, Autopilot, ParamTable, RequiresPositionRefusal, ardupilot_ekf_params
+from sim.autopilot.base import Autopilot, RequiresPositionRefusal
 from sim.autopilot.guidance import body_to_ned, stopping_point
 from sim.autopilot.messages import (
     BODY_FRAMES,
@@ -35,6 +35,7 @@ from sim.autopilot.messages import (
     version_word,
 )
 from sim.autopilot.multicopter import CopterPositionControl, CopterYaw, Vec3
+from sim.autopilot.params import PARAM_INT8, PARAM_REAL32, ParamTable, ardupilot_ekf_params
 from sim.autopilot.state import NavState
 
 COPTER_STABILIZE, COPTER_GUIDED, COPTER_LOITER = 0, 4, 5

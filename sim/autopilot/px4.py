@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from pymavlink.dialects.v20 import development as mav_development
 
 from rmpf_link.config.sim import VehicleSimConfig
-from sim.autopilot.base import PARAM_INT32, PARAM_REAL32, Autopilot, ParamTable
+from sim.autopilot.base import Autopilot
 from sim.autopilot.guidance import body_to_ned, drive_to_point, heading_rate, stopping_point
 from sim.autopilot.ekf import FAILSAFE
 from sim.autopilot.messages import (
@@ -35,6 +35,7 @@ from sim.autopilot.messages import (
     version_word,
 )
 from sim.autopilot.multicopter import NAN3, Px4PositionControl, px4_yaw_rate
+from sim.autopilot.params import PARAM_INT32, PARAM_REAL32, ParamTable
 from sim.autopilot.state import NavState
 
 # PX4 custom_mode = main_mode << 16 | sub_mode << 24

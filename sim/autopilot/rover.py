@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from rmpf_link.config.sim import VehicleSimConfig
 from rmpf_link.model.geometry import wrap_angle_rad
-from sim.autopilot.base import PARAM_INT8, PARAM_INT16, PARAM_REAL32, Autopilot, ParamTable, ardupilot_ekf_params
+from sim.autopilot.base import Autopilot
 from sim.autopilot.guidance import drive_to_point, heading_rate
 from sim.autopilot.messages import (
     BODY_FRAMES,
@@ -34,6 +34,7 @@ from sim.autopilot.messages import (
     MASK_YAW_RATE,
     Msg,
 )
+from sim.autopilot.params import PARAM_INT8, PARAM_INT16, PARAM_REAL32, ParamTable, ardupilot_ekf_params
 from sim.autopilot.state import NavState
 from sim.plants import clip
 

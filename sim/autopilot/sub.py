@@ -17,7 +17,7 @@ import math
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from rmpf_link.config.sim import VehicleSimConfig
-from sim.autopilot.base import PARAM_INT8, PARAM_REAL32, Autopilot, ParamTable, RequiresPositionRefusal, ardupilot_ekf_params
+from sim.autopilot.base import Autopilot, RequiresPositionRefusal
 from sim.autopilot.guidance import heading_rate, stopping_point, velocity_to_point
 from sim.autopilot.messages import (
     BODY_FRAMES,
@@ -32,6 +32,7 @@ from sim.autopilot.messages import (
     MASK_YAW_RATE,
     Msg,
 )
+from sim.autopilot.params import PARAM_INT8, PARAM_REAL32, ParamTable, ardupilot_ekf_params
 from sim.autopilot.state import NavState
 
 SUB_STABILIZE, SUB_ALT_HOLD, SUB_GUIDED, SUB_POSHOLD, SUB_MANUAL = 0, 2, 4, 16, 19
