@@ -31,7 +31,7 @@ import numpy as np
 from rmpf_link.config import Config, EstimatorConfig
 from rmpf_link.control.params import LawParams
 from rmpf_link.control.planar import FastState, Ops, path_evaluator, planar_law, planar_step
-from rmpf_link.estimation.base import kf_update_leading
+from rmpf_link.estimation.kalman import kf_update_leading
 from rmpf_link.estimation.paper_kf import PaperCVModel
 from rmpf_link.model.paths import Circle
 from sim import scenario

@@ -1,8 +1,8 @@
 """estimation: the target's pose and velocities from noisy, late or missing samples (Sec. IV-B).
 
 The paper's constant-velocity Kalman filter (``paper_kf``) and an IMM of coordinated-turn EKFs
-for turning targets (``ct_ekf``, the daemon's default), on shared Kalman equations, history and
-timeout handling (``base``), the coast rule (``coasting``), what the law sees (``smoothing``) and
+for turning targets (``ct_ekf``, the daemon's default), on shared Kalman equations (``kalman``),
+history and timeout handling (``base``), the coast rule (``coasting``), what the law sees (``smoothing``) and
 types (``types``). Both share one interface
 (:class:`~rmpf_link.estimation.types.TargetEstimator`): ``predict(t)`` every control tick,
 ``update(meas)`` when a pose sample arrives (fused at its source time, late or not),

@@ -1,15 +1,6 @@
-"""What both target estimators share: Kalman equations, depth filter, sample handling, history, timeout.
+"""What both target estimators share: sample handling, history, timeout, the planar model's interface.
 
-Kalman equations (Sec. IV-B): a pure numpy function pair, :func:`kf_predict` and
-:func:`kf_update_linearised` (Joseph form; the same arithmetic as filterpy's functional
-``predict``/``update``, which the tests hold them equal to), with P symmetrised after every step
-so it stays exactly symmetric:
-
-    predict:  x = F x,  P = F P F^T + Q
-    update:   K = P H^T (H P H^T + R)^-1,  x = x + K (z - H x),
-              P = (I - K H) P (I - K H)^T + K R K^T
-
-Both planar filters measure the first three states ``[x, y, psi]``, so ``H = [I_3 0]``.
+The Kalman equations and the depth filter they run on are :mod:`rmpf_link.estimation.kalman`.
 
 Sample handling (:class:`HistoryEstimator`), the same for both filters:
 
@@ -56,9 +47,9 @@ its history and everything else above are unchanged. A (re-)initialisation start
 offset.
 
 Depth: a measured z (down) drives a separate 2-state constant-velocity filter ``[z, v_z]``
-(piecewise-constant white acceleration of variance ``process_var_depth``, measurement variance
-``meas_var_pos_m2``, initial standard deviations ``init_std_pos_m`` / ``init_std_vel_m_s``),
-started by the first sample that has a z; samples without z only predict it. z = v_z = 0
+(:class:`~rmpf_link.estimation.kalman.DepthFilter`: piecewise-constant white acceleration of
+variance ``process_var_depth``, measurement variance ``meas_var_pos_m2``, initial standard
+deviations ``init_std_pos_m`` / ``init_std_vel_m_s``), started by the first sample that has a z; samples without z only predict it. z = v_z = 0
 until then.
 """
 
@@ -74,6 +65,7 @@ import numpy as np
 
 from rmpf_link.config.schema import EstimatorConfig
 from rmpf_link.estimation.coasting import coast_status, fix_agrees
+from rmpf_link.estimation.kalman import DepthFilter, FilterState
 from rmpf_link.estimation.smoothing import Blend, CorrectionBlender
 from rmpf_link.estimation.types import (
     COUNTER_NAMES,
@@ -86,118 +78,7 @@ from rmpf_link.estimation.types import (
 )
 from rmpf_link.model.geometry import Array, wrap_angle_rad
 
-FilterState = tuple[Array, Array]
-"""``(x, P)``; never modified in place once built (snapshots share these arrays)."""
-
 _RECENT_TIMES = 32  # fused source times remembered for duplicate detection
-
-
-def kf_predict(x: Array, P: Array, F: Array, Q: Array) -> FilterState:
-    """x = F x, P = F P F^T + Q (symmetrised, so P stays exactly symmetric)."""
-    p_new = F @ P @ F.T + Q
-    return F @ x, 0.5 * (p_new + p_new.T)
-
-
-_H_CACHE: dict[tuple[int, int], Array] = {}
-
-
-def leading_h(m: int, n: int) -> Array:
-    """H = [I_m 0] (m x n): a measurement of the leading ``m`` states."""
-    h = _H_CACHE.get((m, n))
-    if h is None:
-        h = _H_CACHE[(m, n)] = np.eye(m, n)
-    return h
-
-
-def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
-    """Update with a measurement of the leading ``len(z)`` states (H = [I 0]): :func:`kf_update_linearised`."""
-    x_new, p_new, _, _ = kf_update_leading_innovation(x, P, z, R)
-    return x_new, p_new
-
-
-def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tuple[Array, Array, Array, Array]:
-    """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (for likelihoods).
-
-    :func:`kf_update_linearised` with ``H = [I_m 0]`` written with slices: ``Hx = x[:m]``,
-    ``H P H^T = P[:m, :m]``, ``P H^T = P[:, :m]``, ``K H = [K 0]`` (the products by H only add
-    zeros, so the values are the same); the Joseph form is unchanged.
-    """
-    m = z.shape[0]
-    y = z - x[:m]
-    s_inv = np.linalg.inv(P[:m, :m] + R)
-    K = P[:, :m] @ s_inv
-    i_kh = np.eye(x.shape[0])
-    i_kh[:, :m] -= K
-    p_new = i_kh @ P @ i_kh.T + K @ R @ K.T
-    return x + K @ y, 0.5 * (p_new + p_new.T), y, s_inv
-
-
-def kf_update_linearised(x: Array, P: Array, y: Array, H: Array, R: Array) -> tuple[Array, Array, Array]:
-    """Update with innovation ``y = z - h(x)`` and Jacobian ``H`` (linear: ``h(x) = H x``), Joseph form.
-
-    K = P H^T S^-1 with S = H P H^T + R; x + K y; (I - K H) P (I - K H)^T + K R K^T, symmetrised.
-    Returns ``(x, P, S^-1)``. Used for the pose (:func:`kf_update_leading`) and for the partial
-    measurements of reported velocity, rate of turn and a missing heading (the rows actually reported).
-    """
-    s_inv = np.linalg.inv(H @ P @ H.T + R)
-    K = P @ H.T @ s_inv
-    i_kh = np.eye(x.shape[0]) - K @ H
-    p_new = i_kh @ P @ i_kh.T + K @ R @ K.T
-    return x + K @ y, 0.5 * (p_new + p_new.T), s_inv
-
-
-def translate_state(s: FilterState, d_ne_m: Array) -> FilterState:
-    """``(x, P)`` with the position states (the first two) moved by ``d_ne_m``; P unchanged."""
-    x = s[0].copy()
-    x[:2] += d_ne_m
-    return x, s[1]
-
-
-def wrapped_heading_measurement(z_heading_rad: float, heading_hat_rad: float) -> float:
-    """The heading measurement re-expressed next to the estimate so ``z - Hx`` is wrapped to [-pi, pi)."""
-    return heading_hat_rad + wrap_angle_rad(z_heading_rad - heading_hat_rad)
-
-
-class DepthFilter:
-    """2-state constant-velocity filter ``[z, v_z]`` for the optional measured depth (z down)."""
-
-    def __init__(self, cfg: EstimatorConfig) -> None:
-        self._q = cfg.process_var_depth
-        self._r_m2 = cfg.meas_var_pos_m2
-        self._p0 = np.diag([cfg.init_std_pos_m**2, cfg.init_std_vel_m_s**2])
-
-    def initial(self, z_m: float) -> FilterState:
-        return np.array([z_m, 0.0]), self._p0
-
-    def predict(self, s: FilterState, dt: float) -> FilterState:
-        """x = F x, P = F P F^T + Q with F = [[1, dt], [0, 1]], Q = q [[dt^4/4, dt^3/2], [dt^3/2, dt^2]].
-
-        Written out for the 2 x 2 case (it runs every tick; the tests hold it equal to
-        :func:`kf_predict`): P stays exactly symmetric by construction.
-        """
-        (z, vz), P = s[0].tolist(), s[1]
-        p00, p01, p11 = float(P[0, 0]), float(P[0, 1]), float(P[1, 1])
-        q, dt2 = self._q, dt * dt
-        a = p00 + 2.0 * dt * p01 + dt2 * p11 + 0.25 * q * dt2 * dt2
-        b = p01 + dt * p11 + 0.5 * q * dt2 * dt
-        c = p11 + q * dt2
-        return np.array([z + dt * vz, vz]), np.array([[a, b], [b, c]])
-
-    def update(self, s: FilterState, z_m: float) -> FilterState:
-        """:func:`kf_update_leading` (Joseph form) with H = [1 0], written out for the 2 x 2 case.
-
-        With S = p00 + r and K = [p00, p01] / S, the Joseph form (I - KH) P (I - KH)^T + K r K^T
-        reduces to p00' = p00 r / S, p01' = p01 r / S, p11' = p11 - p01^2 / S (the tests hold
-        it equal to filterpy's ``update``).
-        """
-        (z, vz), P = s[0].tolist(), s[1]
-        p00, p01, p11 = float(P[0, 0]), float(P[0, 1]), float(P[1, 1])
-        r = self._r_m2
-        s_inv = 1.0 / (p00 + r)
-        y = z_m - z
-        a, b = p00 * r * s_inv, p01 * r * s_inv
-        c = p11 - p01 * p01 * s_inv
-        return np.array([z + p00 * s_inv * y, vz + p01 * s_inv * y]), np.array([[a, b], [b, c]])
 
 
 class PlanarReadout(NamedTuple):

@@ -61,11 +61,9 @@ from typing import NamedTuple
 import numpy as np
 
 from rmpf_link.config.schema import EstimatorConfig
-from rmpf_link.estimation.base import (
+from rmpf_link.estimation.base import HistoryEstimator, PlanarModel, PlanarReadout
+from rmpf_link.estimation.kalman import (
     FilterState,
-    HistoryEstimator,
-    PlanarModel,
-    PlanarReadout,
     kf_update_leading_innovation,
     kf_update_linearised,
     translate_state,

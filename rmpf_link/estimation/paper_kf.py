@@ -37,11 +37,9 @@ from __future__ import annotations
 import numpy as np
 
 from rmpf_link.config.schema import EstimatorConfig
-from rmpf_link.estimation.base import (
+from rmpf_link.estimation.base import HistoryEstimator, PlanarModel, PlanarReadout
+from rmpf_link.estimation.kalman import (
     FilterState,
-    HistoryEstimator,
-    PlanarModel,
-    PlanarReadout,
     kf_predict,
     kf_update_leading,
     kf_update_linearised,

@@ -590,7 +590,7 @@ def test_ct_drift_states_can_be_disabled():
 def test_depth_filter_closed_form_equals_filterpy(z, vz, dt, z_meas, p00, p11, rho):
     """The depth filter's written-out 2 x 2 predict and update are filterpy's ``predict`` with
     F(dt), Q(dt) and Joseph-form ``update`` with H = [1 0]; P stays exactly symmetric."""
-    from rmpf_link.estimation.base import DepthFilter
+    from rmpf_link.estimation.kalman import DepthFilter
 
     cfg = EstimatorConfig()
     f = DepthFilter(cfg)

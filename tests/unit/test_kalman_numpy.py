@@ -18,7 +18,7 @@ from filterpy.kalman import update as fp_update
 
 import sim.scenario as scenario
 from rmpf_link.estimation import TargetMeasurement, ct_ekf, make_estimator, paper_kf
-from rmpf_link.estimation.base import kf_predict, kf_update_leading, kf_update_leading_innovation, leading_h
+from rmpf_link.estimation.kalman import kf_predict, kf_update_leading, kf_update_leading_innovation, leading_h
 from rmpf_link.model.geometry import wrap_angle_rad
 
 TOL = 1e-12
