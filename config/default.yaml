@@ -110,7 +110,7 @@ daemon:
   rate_hz: 10.0
   auto_engage: false
   log_dir: null
-  start_gamma: nearest
+  start_gamma: join
   pose_timeout_s: 1.0
   engage_retry_s: 2.0
   body_frame_3d: upright

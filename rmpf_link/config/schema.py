@@ -453,7 +453,7 @@ class DaemonConfig:
     rate_hz: float = 10.0
     auto_engage: bool = False
     log_dir: str | None = None
-    start_gamma: Literal["nearest", "zero"] = "nearest"  # gamma when engaging: nearest path point, or 0 (the paper)
+    start_gamma: Literal["join", "nearest", "zero"] = "join"  # gamma when engaging: the join point (J-2), the nearest path point, or 0 (the paper)
     pose_timeout_s: float = 1.0  # vehicle pose older than this: stop streaming (telemetry gap)
     engage_retry_s: float = 2.0  # --auto-engage: resend arm / mode requests this often until the heartbeat agrees
     body_frame_3d: Literal["upright", "attitude"] = "upright"  # n = 3: R_v = Rz(psi) Ry(theta) carried by the daemon, or from ATTITUDE

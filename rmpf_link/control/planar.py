@@ -37,6 +37,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
+from rmpf_link.control.approach import RateRule, feasible_rate
 from rmpf_link.control.params import LawParams
 from rmpf_link.control.step import ControllerState, StepOutput
 from rmpf_link.model.geometry import wrap_angle_rad
@@ -293,6 +294,7 @@ def planar_step(
     ops: Ops = SCALAR_OPS,
     nominal_m_s: float | None = None,
     k_eta: float | None = None,
+    rate_rule: RateRule | None = None,
 ) -> tuple[FastState, FastOutput]:
     """One planar tick (see the module docstring); ``dt`` is the time since the previous tick (0 on the first).
 
@@ -301,7 +303,8 @@ def planar_step(
     flags of ``s`` and ``law`` stay Python scalars shared by all runs. ``nominal_m_s`` replaces
     gamma_dot_d in (5) (a team's coordination, (T-3) of docs/team.md; None: gamma_dot_d);
     ``k_eta`` replaces the law's k_eta in g_err for this tick (the daemon's steady progress,
-    (P-2) of :mod:`rmpf_link.control.progress`; None: the law's).
+    (P-2) of :mod:`rmpf_link.control.progress`; None: the law's); ``rate_rule`` applies (J-1) of
+    :mod:`rmpf_link.control.approach` to gamma_dot (scalar ops only; None: (5) as it stands).
     """
     c, sn = cos_psi, sin_psi
     # 1. observers (15), (16)
@@ -336,7 +339,8 @@ def planar_step(
     diff_e = (east_m + (sn * e1 + c * e2)) - p_d_e
     ex, ey = c * diff_n + sn * diff_e, -sn * diff_n + c * diff_e
     gn, ge = tc * tx + -ts * ty, ts * tx + tc * ty  # R_t dp/dgamma (NED)
-    eta = -(ex * (c * gn + sn * ge) + ey * (-sn * gn + c * ge))
+    hx, hy = c * gn + sn * ge, -sn * gn + c * ge  # R_v^T R_t dp/dgamma (body)
+    eta = -(ex * hx + ey * hy)
     if k_eta is None:
         k_eta = law.k_eta
     if law.smooth_dead_zone:
@@ -362,6 +366,17 @@ def planar_step(
     by = (-(law.kp10 * ex + law.kp11 * ey) + ffy) - (wy + dhy)
     u0_raw = law.pi00 * bx + law.pi01 * by
     u1_raw = law.pi10 * bx + law.pi11 * by
+    if rate_rule is not None:  # (J-1) of control/approach.py, scalar only (the batch never passes it)
+        b0, b1 = law.pi00 * hx + law.pi01 * hy, law.pi10 * hx + law.pi11 * hy  # du/dgamma_dot
+        nominal = law.gamma_dot_d_m_s if nominal_m_s is None else nominal_m_s
+        g_bound = k_eta * (2.0 * law.gamma_dot_d_m_s if law.smooth_dead_zone else 1.0)
+        rate = feasible_rate(
+            rate_rule, (u0_raw, u1_raw), (b0, b1), (law.u_min0, law.u_min1), (law.u_max0, law.u_max1),
+            ops.sqrt(e1 * e1 + e2 * e2), gamma_dot, nominal, g_bound,
+        )  # fmt: skip
+        shift = rate - gamma_dot
+        gamma_dot, g_err = rate, g_err + shift
+        u0_raw, u1_raw = u0_raw + b0 * shift, u1_raw + b1 * shift
     u0 = ops.saturate(u0_raw, law.u_min0, law.u_max0)
     u1 = ops.saturate(u1_raw, law.u_min1, law.u_max1)
     # 4. gamma by forward Euler
@@ -447,15 +462,16 @@ class FastPlanarController:
         self._s = FastState(*s[:_LAST_SPEED], float(u_sent[0]), float(u_sent[1]), *s[_LAST_SPEED + 2 :])
 
     def step(
-        self, pose: VehiclePose, target: TargetState, dt: float, nominal_m_s: float | None = None, k_eta: float | None = None
-    ) -> StepOutput:
+        self, pose: VehiclePose, target: TargetState, dt: float, nominal_m_s: float | None = None, k_eta: float | None = None,
+        rate_rule: RateRule | None = None,
+    ) -> StepOutput:  # fmt: skip
         p, r = pose.pos_ned_m, pose.rot
         tp, tr, tv = target.pos_ned_m, target.rot, target.vel_ned_m_s
         self._s, o = planar_step(
             self.law, self._eval, self._s,
             float(p[0]), float(p[1]), float(r[0, 0]), float(r[1, 0]),
             float(tp[0]), float(tp[1]), float(tr[0, 0]), float(tr[1, 0]), float(tv[0]), float(tv[1]),
-            _scalar(target.omega_rad_s), float(dt), SCALAR_OPS, nominal_m_s, k_eta,
+            _scalar(target.omega_rad_s), float(dt), SCALAR_OPS, nominal_m_s, k_eta, rate_rule,
         )  # fmt: skip
         return to_step_output(o)
 

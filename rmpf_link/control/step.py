@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from rmpf_link.control.approach import RateRule, feasible_rate
 from rmpf_link.control.params import LawParams
 from rmpf_link.model import laws
 from rmpf_link.model.geometry import Array
@@ -106,12 +107,14 @@ def mpf_step(
     dt: float,
     nominal_m_s: float | None = None,
     k_eta: float | None = None,
+    rate_rule: RateRule | None = None,
 ) -> tuple[ControllerState, StepOutput]:
     """One tick; ``dt`` is the time since the previous tick (0 on the first).
 
     ``nominal_m_s`` replaces gamma_dot_d in (5): a team's coordination ((T-3) of docs/team.md);
     None: gamma_dot_d. ``k_eta`` replaces the law's k_eta in g_err for this tick (the daemon's
-    steady progress, (P-2) of :mod:`rmpf_link.control.progress`); None: the law's.
+    steady progress, (P-2) of :mod:`rmpf_link.control.progress`); None: the law's. ``rate_rule``
+    applies (J-1) of :mod:`rmpf_link.control.approach` to gamma_dot; None: (5) as it stands.
     """
     n = params.n
     use_do = params.law == "fosm_do"
@@ -123,8 +126,10 @@ def mpf_step(
     p_d = laws.desired_point(target.pos_ned_m, target.rot, p_t)
     e_v = laws.mpf_error(pose.pos_ned_m, pose.rot, params.epsilon_m, p_d)
     eta = laws.path_gradient(e_v, pose.rot, target.rot, tangent)
-    g_err = path_speed_error(params, eta, params.k_eta if k_eta is None else k_eta)
-    gamma_dot = (params.gamma_dot_d_m_s if nominal_m_s is None else nominal_m_s) + g_err
+    k = params.k_eta if k_eta is None else k_eta
+    g_err = path_speed_error(params, eta, k)
+    nominal = params.gamma_dot_d_m_s if nominal_m_s is None else nominal_m_s
+    gamma_dot = nominal + g_err
 
     w_v = laws.fosm_term(e_v, params.rho_effective, params.boundary_layer_m)
     if use_do and obs is not None:
@@ -134,6 +139,17 @@ def mpf_step(
         d_hat = np.zeros(n)
     ff = laws.feedforward(pose.rot, target.rot, target.vel_ned_m_s, target.omega_rad_s, p_t, tangent, gamma_dot)
     u_raw = laws.control_law(params.delta_pinv, params.k_p, e_v, ff, w_v + d_hat)
+    if rate_rule is not None:  # (J-1): u is affine in gamma_dot through the feed-forward
+        slope = params.delta_pinv @ (pose.rot.T @ (target.rot @ tangent))
+        g_bound = k * (2.0 * params.gamma_dot_d_m_s if params.g_err != "sat" else 1.0)
+        assert params.u_min is not None and params.u_max is not None
+        rate = feasible_rate(
+            rate_rule, u_raw.tolist(), slope.tolist(), params.u_min.tolist(), params.u_max.tolist(),
+            float(np.linalg.norm(params.epsilon_m)), gamma_dot, nominal, g_bound,
+        )  # fmt: skip
+        g_err += rate - gamma_dot
+        u_raw = u_raw + slope * (rate - gamma_dot)
+        gamma_dot = rate
     u_sat = laws.saturate(u_raw, params.u_min, params.u_max)
 
     new_state = ControllerState(
@@ -178,9 +194,10 @@ class MPFController:
         return self.state.gamma
 
     def step(
-        self, pose: VehiclePose, target: TargetState, dt: float, nominal_m_s: float | None = None, k_eta: float | None = None
-    ) -> StepOutput:
-        self.state, out = mpf_step(self.params, self.path, self.state, pose, target, dt, nominal_m_s, k_eta)
+        self, pose: VehiclePose, target: TargetState, dt: float, nominal_m_s: float | None = None, k_eta: float | None = None,
+        rate_rule: RateRule | None = None,
+    ) -> StepOutput:  # fmt: skip
+        self.state, out = mpf_step(self.params, self.path, self.state, pose, target, dt, nominal_m_s, k_eta, rate_rule)
         return out
 
     def set_last_command(self, u_sent: Array) -> None:

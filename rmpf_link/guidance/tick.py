@@ -21,7 +21,7 @@ import numpy as np
 from rmpf_link.analysis.smoothness import SUMMARY_SKIP_S, SmoothnessMeter
 from rmpf_link.codec.wire import TargetSample
 from rmpf_link.config import Config
-from rmpf_link.control import actuation, frame3d, holonomic, progress
+from rmpf_link.control import actuation, approach, frame3d, holonomic, progress
 from rmpf_link.control.actuation import ActuationParams, SteeringClass
 from rmpf_link.control.coordination import steerage_rate_m_s
 from rmpf_link.control.factory import make_controller, path_from_config
@@ -257,7 +257,11 @@ class Guidance:
             nominal = coord.nominal_m_s if coord is not None else None
         law_dt = dt if self._engaged_at != now_s else 0.0
         unconverged = progress.unconverged_fraction(self._e_bar_m, self.params.boundary_layer_m)  # (P-2)
-        step = self.controller.step(vehicle.pose, target, law_dt, nominal, self.progress.k_eta_at(unconverged, nominal))
+        k_eta = self.progress.k_eta_at(unconverged, nominal)
+        if self.fully_actuated:
+            step = self.controller.step(vehicle.pose, target, law_dt, nominal, k_eta)
+        else:  # (J-1) of control/approach.py: the path rate that keeps (8) feasible (steady progress)
+            step = self._underactuated.step(vehicle.pose, target, law_dt, nominal, k_eta, self._rate_rule(now_s))
         self._e_bar_m = progress.filtered_error_m(self._e_bar_m, step.e_norm_m, law_dt)
         assert self._engaged_at is not None  # set when the streaming state was entered
         elapsed = now_s - self._engaged_at
@@ -381,11 +385,30 @@ class Guidance:
         self._e_bar_m = math.inf
         self._heading_ref_rad = None
         gamma0 = 0.0
-        if self.cfg.daemon.start_gamma == "nearest" and pose is not None:
+        start = self.cfg.daemon.start_gamma
+        if start != "zero" and pose is not None:
             t = est.target_state(self.n)
-            gamma0 = nearest_gamma(self.path, t.rot.T @ (self.controlled_point(pose) - t.pos_ned_m))
+            nose = self.controlled_point(pose)
+            if start == "join" and not self.fully_actuated:  # (J-2) of control/approach.py
+                yaw_max = self.cfg.controller.limits.yaw_rate_max_rad_s
+                gamma0 = approach.join_gamma(self.path, nose, pose.rot[:, 0], t, self.params.gamma_dot_d_m_s, yaw_max)
+            else:
+                gamma0 = nearest_gamma(self.path, t.rot.T @ (nose - t.pos_ned_m))
         self.controller.reset(gamma0)
         self._engaged_at = now_s
+
+    def _rate_rule(self, now_s: float) -> approach.RateRule | None:
+        """(J-1) for the underactuated law under steady progress (None: ``progress: paper``, the law as written).
+
+        A rudder vehicle's turning circle; the engage ramp's alpha on the limits of any other (the ramp keeps a rudder's turn).
+        """
+        if self.progress.rule != "steady":
+            return None
+        p = self.actuation_params
+        if self.n == 2 and p.needs_way_on:
+            return approach.RateRule(p.full_authority_speed_m_s / p.yaw_rate_max_rad_s)
+        assert self._engaged_at is not None  # set when the streaming state was entered
+        return approach.RateRule(0.0, ramp_fraction(now_s - self._engaged_at, self.cfg.safety.engage_ramp_s))
 
     def _actuate(self, step: StepOutput, pose: VehiclePose, est: TargetEstimate) -> tuple[Array, str | None, str | None]:
         """The law's saturated command, or the stand-off's, made one the vehicle can act on (planar)."""

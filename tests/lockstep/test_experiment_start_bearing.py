@@ -45,6 +45,14 @@ def test_every_start_converges_within_120_s_and_stays_below_1_5_m(plant):
     assert data["all_pass"] and data["failing"] == []
 
 
+@pytest.mark.parametrize("plant, bearing_deg, distance_m", [("boat", 45.0, 30.0), ("unicycle", 60.0, 30.0), ("unicycle", 75.0, 60.0)])
+def test_the_fly_bys_converge_and_stay(plant, bearing_deg, distance_m):
+    """Starts where p_d used to sweep past a vehicle still turning to follow it (1.55-2.46 m after converging):
+    the approach rules (J-1), (J-2) of docs/actuation.md keep them below 1.5 m."""
+    data, _runs = experiment_start_bearing((plant,), (bearing_deg,), (distance_m,), 150.0, workers=1)
+    assert data["all_pass"], data["results"]
+
+
 def test_cli_writes_the_json_schema_and_prints_the_table(tmp_path, capsys):
     out = tmp_path / "start.json"
     argv = ["experiment", "start-bearing", "--plants", "boat", "--bearings", "0", "--duration", "40", "--json", str(out)]
