@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from rmpf_link.config.schema import PathConfig
+from rmpf_link.config.law import PathConfig
 
 
 def path_arc_m(pos_ned_m: np.ndarray, target_pos_ned_m: np.ndarray, target_heading_rad: np.ndarray, path: PathConfig) -> np.ndarray:

@@ -1,7 +1,9 @@
 """Configuration: YAML -> frozen, validated :class:`Config`; the public API of the configuration.
 
-``schema`` holds the daemon's sections and the root :class:`Config`, ``sim`` the simulators'
-sections, ``loader`` the YAML -> dataclass walk and its errors, ``checks`` the shared value checks.
+``schema`` holds the root :class:`Config`; the daemon's sections are ``law`` (controller, path),
+``estimator`` (and the per-feed defaults), ``links`` (target and autopilot links), ``daemon``
+(safety, daemon, vehicle), ``motion``, ``imc`` and ``team``; ``sim`` the simulators' sections,
+``loader`` the YAML -> dataclass walk and its errors, ``checks`` the shared value checks.
 """
 
 from __future__ import annotations
@@ -9,21 +11,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from rmpf_link.config.daemon import DaemonConfig, SafetyConfig, VehicleConfig
+from rmpf_link.config.estimator import EstimatorConfig
+from rmpf_link.config.law import ControllerConfig, LimitsConfig, ObserverConfig, PathConfig, TargetBoundsConfig
+from rmpf_link.config.links import AutopilotLinkConfig, TargetLinkConfig
 from rmpf_link.config.loader import ConfigError, InvalidValue, build, load_yaml, to_dict
-from rmpf_link.config.schema import (
-    AutopilotLinkConfig,
-    Config,
-    ControllerConfig,
-    DaemonConfig,
-    EstimatorConfig,
-    LimitsConfig,
-    ObserverConfig,
-    PathConfig,
-    SafetyConfig,
-    TargetBoundsConfig,
-    TargetLinkConfig,
-    VehicleConfig,
-)
+from rmpf_link.config.schema import Config
 from rmpf_link.config.sim import DemoConfig, TargetSimConfig, VehicleSimConfig
 
 __all__ = [

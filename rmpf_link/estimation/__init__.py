@@ -7,7 +7,7 @@ types (``types``). Both share one interface
 (:class:`~rmpf_link.estimation.types.TargetEstimator`): ``predict(t)`` every control tick,
 ``update(meas)`` when a pose sample arrives (fused at its source time, late or not),
 ``estimate(t)`` with the coast rule and the timeout fallback (the paper's 10 s, then coasting on
-the prediction; per feed, see :data:`rmpf_link.config.schema.FEED_DEFAULTS`), ``counters``,
+the prediction; per feed, see :data:`rmpf_link.config.estimator.FEED_DEFAULTS`), ``counters``,
 ``reset()``, ``translate(d)``. A
 sample's reported velocity and rate of turn are fused when present (course and heading are
 separate states in both filters). Pure: time is
@@ -19,7 +19,7 @@ guidance) and nothing of the shell.
 
 from __future__ import annotations
 
-from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.config.estimator import EstimatorConfig
 from rmpf_link.estimation.ct_ekf import CoordinatedTurnEKF
 from rmpf_link.estimation.paper_kf import PaperKalmanFilter
 from rmpf_link.estimation.types import (

@@ -63,7 +63,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.config.estimator import EstimatorConfig
 from rmpf_link.estimation.coasting import coast_status, fix_agrees
 from rmpf_link.estimation.kalman import DepthFilter, FilterState
 from rmpf_link.estimation.smoothing import Blend, CorrectionBlender

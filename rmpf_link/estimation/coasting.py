@@ -4,7 +4,7 @@ The paper (Sec. IV-B) predicts the target between fixes and, once no fix has com
 timeout, holds it at its last received pose with zero velocity. The daemon adds *coasting* in
 between. With ``a = t - t_f`` the time since the source time of the last fused fix,
 ``T_o`` the timeout (``estimator.timeout_s``), ``T_c`` the coast time (``estimator.coast_s``), both
-per feed (:data:`rmpf_link.config.schema.FEED_DEFAULTS`), and ``sigma_max``
+per feed (:data:`rmpf_link.config.estimator.FEED_DEFAULTS`), and ``sigma_max``
 (``estimator.coast_max_pos_std_m``):
 
 * ``a <= T_o``: **tracking**, the filter's prediction between fixes, as in the paper;

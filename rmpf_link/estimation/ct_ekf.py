@@ -60,7 +60,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.config.estimator import EstimatorConfig
 from rmpf_link.estimation.base import HistoryEstimator, PlanarModel, PlanarReadout
 from rmpf_link.estimation.kalman import (
     FilterState,

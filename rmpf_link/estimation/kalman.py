@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.config.estimator import EstimatorConfig
 from rmpf_link.model.geometry import Array, wrap_angle_rad
 
 FilterState = tuple[Array, Array]

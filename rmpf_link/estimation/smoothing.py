@@ -5,7 +5,7 @@ and ``e_v`` would jump and every command would step at the fix rate. With
 ``estimator.smoothing: blend`` the law gets instead a state that is continuous, with a
 continuous first derivative, between and across fixes; the filter itself (what gating, the
 envelope, the stand-off and the log use) is unchanged. (``auto``, the default, blends with the
-CT-EKF only: :meth:`rmpf_link.config.schema.EstimatorConfig.blends` says why.)
+CT-EKF only: :meth:`rmpf_link.config.estimator.EstimatorConfig.blends` says why.)
 
 Channels ``q = [north, east, down, heading]`` with rates ``w = [v_n, v_e, v_d, r]``; between
 fixes the filter's estimate moves with its own rates, ``q_f' = w_f`` (``p' = v`` of the paper's

@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.config.estimator import EstimatorConfig
 from rmpf_link.estimation import TargetMeasurement, make_estimator
 from rmpf_link.model.geometry import wrap_angle_rad
 

@@ -10,7 +10,7 @@ import pytest
 
 from rmpf_link.codec.target_uri import TargetUriError, parse_target_uri
 from rmpf_link.config import ConfigError, config_from_dict
-from rmpf_link.config.schema import FEED_DEFAULTS
+from rmpf_link.config.estimator import FEED_DEFAULTS
 from rmpf_link.imc.codec import ImcCodec
 from rmpf_link.imc.messages import Announce, EstimatedState, Heartbeat
 from rmpf_link.imc.spec import SYS_CCU, SYS_USV

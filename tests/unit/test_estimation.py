@@ -17,7 +17,7 @@ from filterpy.kalman import predict as fp_predict
 from filterpy.kalman import update as fp_update
 
 from rmpf_link.config.loader import InvalidValue
-from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.config.estimator import EstimatorConfig
 from rmpf_link.estimation import (
     COUNTER_NAMES,
     CoordinatedTurnEKF,

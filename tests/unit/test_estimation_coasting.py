@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from rmpf_link.config import Config, config_from_dict
 from rmpf_link.config.loader import InvalidValue
-from rmpf_link.config.schema import FEED_DEFAULTS, EstimatorConfig
+from rmpf_link.config.estimator import FEED_DEFAULTS, EstimatorConfig
 from rmpf_link.estimation import UpdateResult
 from rmpf_link.estimation.coasting import AGREES_CHI2, CoastTally, coast_status, fix_agrees
 from rmpf_link.estimation.types import TargetEstimate, position_std_m

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from rmpf_link.config.loader import InvalidValue
-from rmpf_link.config.schema import EstimatorConfig
+from rmpf_link.config.estimator import EstimatorConfig
 from rmpf_link.estimation import TargetMeasurement, make_estimator
 from rmpf_link.estimation.smoothing import Blend, CorrectionBlender, channels, hermite
 from rmpf_link.estimation.types import Kinematics, TargetEstimate
