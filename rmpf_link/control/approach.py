@@ -116,20 +116,20 @@ def feasible_rate(
     ``rule.min_turn_radius_m`` > 0 (planar) the turning circle v >= r_min |w| adds two rows. The
     search is within ``g_bound_m_s`` of ``nominal_m_s``.
     """
-    rows: list[tuple[tuple[float, ...], float]] = []  # (c, d) of c . u <= d
-    n, alpha_ramp = len(u_raw), rule.limit_scale
-    for i in range(n):
-        scale = 1.0 if i == 0 else lever_m
-        unit = tuple(scale if j == i else 0.0 for j in range(n))
-        rows.append((unit, alpha_ramp * scale * u_max[i]))
-        rows.append((tuple(-x for x in unit), -alpha_ramp * scale * u_min[i]))
-    if rule.min_turn_radius_m > 0.0:
-        r = rule.min_turn_radius_m
-        rows += [((-1.0, r), 0.0), ((-1.0, -r), 0.0)]
-    alpha = [sum(c * u for c, u in zip(row, u_raw)) - d for row, d in rows]
-    beta = [sum(c * b for c, b in zip(row, u_slope)) for row, _ in rows]
-    lo, hi = nominal_m_s - g_bound_m_s - gamma_dot_0, nominal_m_s + g_bound_m_s - gamma_dot_0
-    return gamma_dot_0 + least_violation_rate(alpha, beta, 0.0, lo, hi)
+    alpha: list[float] = []  # the rows alpha_j + beta_j (gamma_dot - gamma_dot_0) <= 0
+    beta: list[float] = []
+    scale = rule.limit_scale
+    for i, (u, b, lo, hi) in enumerate(zip(u_raw, u_slope, u_min, u_max)):
+        lever = 1.0 if i == 0 else lever_m
+        alpha += (lever * (u - scale * hi), lever * (scale * lo - u))
+        beta += (lever * b, -lever * b)
+    r = rule.min_turn_radius_m
+    if r > 0.0:  # |w| <= v / r_min
+        (v, w), (bv, bw) = u_raw[:2], u_slope[:2]
+        alpha += (r * w - v, -r * w - v)
+        beta += (r * bw - bv, -r * bw - bv)
+    low, high = nominal_m_s - g_bound_m_s - gamma_dot_0, nominal_m_s + g_bound_m_s - gamma_dot_0
+    return gamma_dot_0 + least_violation_rate(alpha, beta, 0.0, low, high)
 
 
 def join_cost_m(
