@@ -52,7 +52,8 @@ from rmpf_link.model.paths import Path, nearest_gamma
 from rmpf_link.model.poses import TargetState
 
 JOIN_SPAN_M = 100.0  # (J-2): path length searched either side of the nearest point ...
-JOIN_STEP_M = 0.25  # ... at this spacing
+JOIN_STEP_M = 1.0  # ... at this spacing, then ...
+JOIN_FINE_STEP_M = 0.05  # ... at this one within a step of the best
 
 
 class RateRule(NamedTuple):
@@ -152,9 +153,16 @@ def join_gamma(
     path: Path, nose_ned_m: Array, nose_dir_ned: Array, target: TargetState, gamma_dot_d_m_s: float,
     yaw_rate_max_rad_s: float,
 ) -> float:  # fmt: skip
-    """gamma_0 of (J-2): the least J within ``JOIN_SPAN_M`` of the nearest point (spacing ``JOIN_STEP_M``; ties: the nearest)."""
+    """gamma_0 of (J-2): the least J within ``JOIN_SPAN_M`` of the nearest point, every ``JOIN_STEP_M``, then refined
+    every ``JOIN_FINE_STEP_M`` within a coarse step of the best (ties: the nearest to the nearest point)."""
+
+    def least(candidates: list[float], centre: float) -> float:
+        candidates.sort(key=lambda g: abs(g - centre))
+        costs = [join_cost_m(path, g, nose_ned_m, nose_dir_ned, target, gamma_dot_d_m_s, yaw_rate_max_rad_s) for g in candidates]
+        return candidates[int(np.argmin(costs))]
+
     near = nearest_gamma(path, target.rot.T @ (nose_ned_m - target.pos_ned_m))
     k = int(round(JOIN_SPAN_M / JOIN_STEP_M))
-    candidates = sorted((near + JOIN_STEP_M * i for i in range(-k, k + 1)), key=lambda g: abs(g - near))
-    costs = [join_cost_m(path, g, nose_ned_m, nose_dir_ned, target, gamma_dot_d_m_s, yaw_rate_max_rad_s) for g in candidates]
-    return candidates[int(np.argmin(costs))]
+    coarse = least([near + JOIN_STEP_M * i for i in range(-k, k + 1)], near)
+    f = int(round(JOIN_STEP_M / JOIN_FINE_STEP_M))
+    return least([coarse + JOIN_FINE_STEP_M * i for i in range(-f, f + 1)], near)
