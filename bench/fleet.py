@@ -3,8 +3,8 @@
 Run twice: each follower alone on its own phase of the circle, then the same N as one team
 (docs/team.md) on one path, coordinating through the same router: ``team_20_*`` (the members'
 own spacing errors e_i from their flight logs, CPU per daemon, team-link bytes per member; in
-the detail, the least distance between any two vehicles over the window, from the positions in
-the flight logs).
+the detail, the least distance between any two vehicles over the window and from the first
+engagement of any member to the window's end, from the positions in the flight logs).
 
 Processes on loopback, ports picked at run time: ``rmpf-link router --listen`` (Zenoh router),
 ``rmpf-sim target`` as a Zenoh client
@@ -147,7 +147,10 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
     link_rates: list[float] = []
     received_rates: list[float] = []
     tracks: list[tuple[np.ndarray, np.ndarray]] = []  # per daemon: tick times, vehicle positions (window)
-    for log in logs:
+    whole: list[tuple[np.ndarray, np.ndarray]] = []  # ... and from the first engagement of any member to the window's end
+    ticks_of = [tick_records(log) for log in logs]
+    t_engaged = min((r["t"] for ticks in ticks_of for r in ticks if r.get("state") == "ENGAGED"), default=t_from)
+    for log, ticks in zip(logs, ticks_of):
         summ = log.parent / "summary.json"
         if summ.exists():
             s = json.loads(summ.read_text())
@@ -156,13 +159,13 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
             if team and s.get("team_link") and streaming_s > 0:  # members publish while they stream
                 link_rates.append(float(s["team_link"].get("bytes_published", 0)) / streaming_s)
                 received_rates.append(float(s["team"]["messages"]["received"]) / streaming_s)
-        ticks = tick_records(log)
         spacing += [r["team"]["spacing_error_m"] for r in ticks
                     if t_from <= r["t"] <= t_to and isinstance(r.get("team"), dict) and not r["team"].get("alone", True)]  # fmt: skip
-        track = [(r["t"], r["vehicle"]["pos_ned_m"][:2]) for r in ticks
-                 if t_from <= r["t"] <= t_to and isinstance(r.get("vehicle"), dict)]  # fmt: skip
-        if track:
-            tracks.append((np.array([t for t, _ in track]), np.array([p for _, p in track], dtype=float)))
+        for out, t0 in ((tracks, t_from), (whole, t_engaged)):
+            track = [(r["t"], r["vehicle"]["pos_ned_m"][:2]) for r in ticks
+                     if t0 <= r["t"] <= t_to and isinstance(r.get("vehicle"), dict)]  # fmt: skip
+            if track:
+                out.append((np.array([t for t, _ in track]), np.array([p for _, p in track], dtype=float)))
         per_daemon.append(period_errors(ticks, 10.0, t_from, t_to))
         t = np.array([r["t"] for r in ticks if r.get("state") == "ENGAGED" and t_from <= r["t"] <= t_to])
         if t.size > 1:
@@ -194,6 +197,7 @@ def measure(work: Path, n: int, window_s: float, team: bool = False, settle_s: f
                 "team_link_bytes_per_s_per_member": round(float(np.mean(link_rates)), 1) if link_rates else float("nan"),
                 "team_messages_received_per_s_per_member": round(float(np.mean(received_rates)), 1) if received_rates else float("nan"),
                 "team_min_distance_m": min_distance_m(tracks, t_from, t_to),
+                "team_min_distance_from_engagement_m": min_distance_m(whole, t_engaged, t_to),
                 "team_min_separation_m": TEAM_MIN_SEPARATION_M,
                 "team_topology": TEAM_TOPOLOGY,
             }

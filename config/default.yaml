@@ -143,6 +143,8 @@ team:
   topology: all
   neighbours: []
   min_separation_m: 5.0
+  separation_margin_m: 0.5
+  separation_lag_s: 1.0
   uri: zenoh://tcp/127.0.0.1:7463
   key_expr: rmpf/team
   hmac_key_file: null

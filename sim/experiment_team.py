@@ -23,8 +23,19 @@ are scored from the simulators' truth:
   path in the *true* target frame; the neighbour pairs are the members next to each other in
   path order, and a pair's error is its gap minus L / N (:mod:`rmpf_link.analysis.team_scoring`);
   RMS over all pairs and ticks;
-* ``min_distance_m``: the least distance between any two members over the whole run;
-* ``mpf_error_rms_m``: each member's true MPF error RMS after ``settle_s``.
+* ``min_distance_m``: the least distance between any two members from the first engagement (the
+  first tick any member streams) to the end, with ``min_separation_m``, the case's
+  ``team.min_separation_m``, beside it;
+* ``mpf_error_rms_m``: each member's true MPF error RMS after ``settle_s``;
+* ``smoothness``: the figures of :mod:`rmpf_link.analysis.smoothness` of the commands each member
+  sent from 120 s on (its nominal rate: the team's coordinated one), the mean over the members
+  (:func:`~rmpf_link.analysis.smoothness.mean_figures`).
+
+Two more cases fly the paper's target (1 m/s): ``packed_20``, 20 boats with a 2 m minimum
+separation starting on their places of the path about the target's start, facing its heading, as
+the bench's fleet starts (:func:`packed_starts`), and ``paper_speed_3``, the 3-boat team of
+``n3_loss0.3_coordinated`` (same random starts) at the paper's speed. Each row also has
+``target_speed_m_s`` and ``start`` (``random`` or ``packed``).
 """
 
 from __future__ import annotations
@@ -41,9 +52,12 @@ from typing import Any, Literal
 import numpy as np
 
 from rmpf_link.analysis import team_scoring
+from rmpf_link.analysis.smoothness import mean_figures
 from rmpf_link.cli.demo import DEMO_OVERRIDES
 from rmpf_link.config import Config, config_from_dict
 from rmpf_link.config.loader import load_yaml
+from rmpf_link.config.schema import PathConfig
+from rmpf_link.control.factory import path_from_config
 from rmpf_link.config.sim import ChannelConfig
 from sim.team_world import TeamWorld
 
@@ -54,19 +68,28 @@ LOSSES = (0.0, 0.3, 0.6)
 BURST = 5.0
 TEAM_NAME = "escort"
 TARGET_SPEED_M_S = 0.4  # an escorted vessel at under 1 knot (docs/team.md: why not the paper's 1 m/s)
+PAPER_TARGET_SPEED_M_S = 1.0  # the paper's loiter (Sec. IV-D)
+PACKED_PHASE_JITTER_RAD = 0.05  # packed start: each member this far off its even place, alternately ahead and behind (the bench's)
 LAUV_PROFILE = Path(__file__).resolve().parents[1] / "config" / "lauv.yaml"  # the LAUV's limits and its SITL: the one copy
 
 Link = Literal["mavlink", "imc"]
 
 
+Start = Literal["random", "packed"]
+
+
 @dataclass(frozen=True)
 class Case:
-    """One team case: its name, each member's autopilot link, the team link's loss, coordination on or off."""
+    """One team case: its name, each member's autopilot link, the team link's loss, coordination on or off,
+    the target's speed, the team's minimum separation (None: ``team.min_separation_m``'s default) and the start."""
 
     name: str
     member_links: tuple[Link, ...]
     loss: float
     coordination: bool
+    target_speed_m_s: float = TARGET_SPEED_M_S
+    min_separation_m: float | None = None
+    start: Start = "random"
 
     @property
     def members(self) -> int:
@@ -80,7 +103,9 @@ def grid_case(n: int, loss: float, coordination: bool) -> Case:
 
 
 MIXED = Case("mixed_imc_mavlink", ("imc", "mavlink", "mavlink"), 0.3, True)  # one LAUV, two ArduPilot boats
-CASES = (*(grid_case(n, loss, c) for n in MEMBERS for loss in LOSSES for c in (True, False)), MIXED)
+PACKED = Case("packed_20", ("mavlink",) * 20, 0.3, True, PAPER_TARGET_SPEED_M_S, 2.0, "packed")  # the bench's fleet, in lockstep
+PAPER_SPEED = Case("paper_speed_3", ("mavlink",) * 3, 0.3, True, PAPER_TARGET_SPEED_M_S)
+CASES = (*(grid_case(n, loss, c) for n in MEMBERS for loss in LOSSES for c in (True, False)), MIXED, PACKED, PAPER_SPEED)
 
 
 def lauv_k_eta(cfg: Config) -> float:
@@ -97,17 +122,21 @@ def lauv_k_eta(cfg: Config) -> float:
 
 
 def member_config(i: int, n: int, coordination: bool, start_ned_m: tuple[float, float], heading_rad: float,
-                  current_ned_m_s: tuple[float, float], seed: int, link: Link = "mavlink") -> Config:  # fmt: skip
+                  current_ned_m_s: tuple[float, float], seed: int, link: Link = "mavlink", *,
+                  target_speed_m_s: float = TARGET_SPEED_M_S, min_separation_m: float | None = None) -> Config:  # fmt: skip
     """Member i of n: its vehicle's profile, the team section, its own start, current and seeds.
 
     The profile for ``mavlink`` is the demo's boat. For ``imc`` it is ``config/lauv.yaml`` with
-    :func:`lauv_k_eta`.
+    :func:`lauv_k_eta`. ``min_separation_m`` None keeps ``team.min_separation_m``'s default.
     """
     imc = link == "imc"
     profile, source = (load_yaml(LAUV_PROFILE), str(LAUV_PROFILE)) if imc else (DEMO_OVERRIDES, "<experiment team>")
+    team: dict[str, Any] = {"name": TEAM_NAME, "index": i, "members": n, **({} if coordination else {"gain_1_s": 0.0})}
+    if min_separation_m is not None:
+        team["min_separation_m"] = min_separation_m
     d: dict[str, Any] = {
         **profile,
-        "team": {"name": TEAM_NAME, "index": i, "members": n, **({} if coordination else {"gain_1_s": 0.0})},
+        "team": team,
         "vehicle_sim": {
             **profile.get("vehicle_sim", {}),
             "initial_pos_ned_m": list(start_ned_m),
@@ -115,7 +144,7 @@ def member_config(i: int, n: int, coordination: bool, start_ned_m: tuple[float, 
             "current_ned_m_s": list(current_ned_m_s),
             "seed": seed * 100 + i,
         },
-        "target_sim": {"speed_m_s": TARGET_SPEED_M_S},
+        "target_sim": {"speed_m_s": target_speed_m_s},
     }
     cfg = config_from_dict(d, source=source)
     if imc:
@@ -123,26 +152,54 @@ def member_config(i: int, n: int, coordination: bool, start_ned_m: tuple[float, 
     return cfg
 
 
-def starts(n: int, seed: int, min_gap_m: float) -> list[tuple[tuple[float, float], float, tuple[float, float]]]:
+StartPose = tuple[tuple[float, float], float, tuple[float, float]]  # (position NED m, heading rad, current NED m/s)
+TARGET_START_NED_M = (60.0, 0.0)  # the paper's loiter starts due north of its centre ...
+TARGET_START_HEADING_RAD = -0.5 * math.pi  # ... heading west (ccw)
+
+
+def _current(rng: random.Random) -> tuple[float, float]:
+    """A member's own current: 0.05-0.2 m/s in a random direction."""
+    c, ca = rng.uniform(0.05, 0.2), rng.uniform(0.0, 2.0 * math.pi)
+    return (c * math.cos(ca), c * math.sin(ca))
+
+
+def starts(n: int, seed: int, min_gap_m: float) -> list[StartPose]:
     """n random starts 20-40 m from the target's start, pairwise at least ``min_gap_m`` apart, with currents."""
     rng = random.Random(seed)
-    target = (60.0, 0.0)  # the paper's loiter starts due north of its centre
-    out: list[tuple[tuple[float, float], float, tuple[float, float]]] = []
+    target = TARGET_START_NED_M
+    out: list[StartPose] = []
     while len(out) < n:
         a, r = rng.uniform(0.0, 2.0 * math.pi), rng.uniform(20.0, 40.0)
         p = (target[0] + r * math.cos(a), target[1] + r * math.sin(a))
         if all(math.dist(p, q[0]) >= min_gap_m for q in out):
-            c, ca = rng.uniform(0.05, 0.2), rng.uniform(0.0, 2.0 * math.pi)
-            out.append((p, rng.uniform(-math.pi, math.pi), (c * math.cos(ca), c * math.sin(ca))))
+            out.append((p, rng.uniform(-math.pi, math.pi), _current(rng)))
     return out
+
+
+def packed_place_ned_m(i: int, n: int, path: PathConfig) -> tuple[float, float]:
+    """Member i of n on its place of the path about the target's start pose, as the bench's fleet starts:
+    at phase 2 pi i / n, ``PACKED_PHASE_JITTER_RAD`` off it alternately ahead and behind (20 members on
+    the 20 m circle: 6.3 m apart), so there is spacing to correct."""
+    phase = 2.0 * math.pi * i / n + PACKED_PHASE_JITTER_RAD * (-1) ** i
+    rel = path_from_config(path).position(phase * path.radius_m)
+    c, s = math.cos(TARGET_START_HEADING_RAD), math.sin(TARGET_START_HEADING_RAD)
+    return (TARGET_START_NED_M[0] + c * rel[0] - s * rel[1], TARGET_START_NED_M[1] + s * rel[0] + c * rel[1])
+
+
+def packed_starts(n: int, seed: int, path: PathConfig) -> list[StartPose]:
+    """n members on their places (:func:`packed_place_ned_m`), facing the target's heading, each in its own current."""
+    rng = random.Random(seed)
+    return [(packed_place_ned_m(i, n, path), TARGET_START_HEADING_RAD, _current(rng)) for i in range(n)]
 
 
 def fly(case: Case, seed: int = 0, duration_s: float = DURATION_S) -> TeamWorld:
     """The case's team, flown for ``duration_s`` in lockstep (module docstring)."""
     n = case.members
-    min_sep = member_config(0, n, case.coordination, (0.0, 0.0), 0.0, (0.0, 0.0), seed).team.min_separation_m
-    cfgs = [member_config(i, n, case.coordination, p, h, c, seed, case.member_links[i])
-            for i, (p, h, c) in enumerate(starts(n, seed, 2.0 * min_sep))]  # fmt: skip
+    extra: dict[str, Any] = {"target_speed_m_s": case.target_speed_m_s, "min_separation_m": case.min_separation_m}
+    cfg0 = member_config(0, n, case.coordination, (0.0, 0.0), 0.0, (0.0, 0.0), seed, **extra)
+    poses = packed_starts(n, seed, cfg0.path) if case.start == "packed" else starts(n, seed, 2.0 * cfg0.team.min_separation_m)
+    cfgs = [member_config(i, n, case.coordination, p, h, c, seed, case.member_links[i], **extra)
+            for i, (p, h, c) in enumerate(poses)]  # fmt: skip
     loss = case.loss
     channel = ChannelConfig(loss_rate=loss, loss_model="gilbert_elliott", mean_burst_length=BURST) if loss > 0 else ChannelConfig()
     tw = TeamWorld(cfgs, channel, seed=seed)
@@ -153,7 +210,7 @@ def fly(case: Case, seed: int = 0, duration_s: float = DURATION_S) -> TeamWorld:
 def run_case(case: Case, seed: int = 0, duration_s: float = DURATION_S, settle_s: float = SETTLE_S) -> dict[str, Any]:
     """Fly and score one case: its row of the experiment's ``cases`` (module docstring)."""
     head = {"name": case.name, "member_links": list(case.member_links), "members": case.members, "loss": case.loss,
-            "coordination": case.coordination}  # fmt: skip
+            "coordination": case.coordination, "target_speed_m_s": case.target_speed_m_s, "start": case.start}  # fmt: skip
     return {**head, **score(fly(case, seed, duration_s), settle_s)}
 
 
@@ -172,10 +229,13 @@ def score(tw: TeamWorld, settle_s: float) -> dict[str, Any]:
     tgt_psi = np.array([tr.heading_rad for tr in truth])
     gaps = team_scoring.gap_errors_m(team_scoring.path_arc_m(pos[after], tgt_pos, tgt_psi, cfg.path), period)
     err = np.array([[np.nan if e is None else e for e in row] for row in log.mpf_error_m])[after]
+    first = team_scoring.first_engaged_tick(log.gamma)
     return {
         "spacing_error_rms_m": team_scoring.rms(gaps),
-        "min_distance_m": team_scoring.min_distance_m(pos),
+        "min_separation_m": cfg.team.min_separation_m,
+        "min_distance_m": None if first is None else team_scoring.min_distance_m(pos[first:]),
         "mpf_error_rms_m": [team_scoring.rms(col[np.isfinite(col)]) for col in err.T],
+        "smoothness": mean_figures([m.figures() for m in log.smoothness]),
         "engaged": [w.state == "ENGAGED" for w in tw.members],
         "team_messages_lost": sum(w.engine.team.stats.lost for w in tw.members if w.engine.team is not None),
         "team_messages_accepted": sum(w.engine.team.stats.accepted for w in tw.members if w.engine.team is not None),
@@ -217,16 +277,17 @@ def _links(links: list[str]) -> str:
 
 def table(data: dict[str, Any]) -> str:
     lines = [
-        f"experiment team: vehicles on a 20 m circle about a target loitering at 0.4 m/s, after {data['settle_s']:g} s "
-        f"(min separation {data['min_separation_m']:g} m)",
-        f"{'case':24s} {'links':>19s} {'spacing rms [m]':>16s} {'min dist [m]':>13s} {'msgs/s':>7s}  mpf rms per member [m]",
+        f"experiment team: vehicles on a 20 m circle about a loitering target, after {data['settle_s']:g} s",
+        f"{'case':24s} {'links':>19s} {'target [m/s]':>12s} {'spacing rms [m]':>16s} {'min dist / sep [m]':>19s} "
+        f"{'msgs/s':>7s}  mpf rms per member [m]",
     ]
     for r in data["cases"]:
         sp = "-" if r["spacing_error_rms_m"] is None else f"{r['spacing_error_rms_m']:.2f}"
         mpf = " ".join("-" if e is None else f"{e:.2f}" for e in r["mpf_error_rms_m"])
+        dist = "-" if r["min_distance_m"] is None else f"{r['min_distance_m']:.2f}"
         lines.append(
-            f"{r['name']:24s} {_links(r['member_links']):>19s} {sp:>16s} {r['min_distance_m']:13.1f} "
-            f"{r['team_messages_published_per_s_per_member']:7.2f}  {mpf}"
+            f"{r['name']:24s} {_links(r['member_links']):>19s} {r['target_speed_m_s']:12.1f} {sp:>16s} "
+            f"{dist + ' / ' + format(r['min_separation_m'], 'g'):>19s} {r['team_messages_published_per_s_per_member']:7.2f}  {mpf}"
         )
     lines.append(f"({data['wall_s']} s)")
     return "\n".join(lines)

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
+from rmpf_link.analysis.smoothness import EXPERIMENT_SKIP_S, SmoothnessMeter
 from rmpf_link.config import Config
 from rmpf_link.config.sim import ChannelConfig
 from rmpf_link.guidance.team import slot_wait_s
@@ -34,6 +35,7 @@ class TeamLog:
     heading_rad: list[list[float]] = field(default_factory=list)
     gamma: list[list[float | None]] = field(default_factory=list)
     mpf_error_m: list[list[float | None]] = field(default_factory=list)
+    smoothness: list[SmoothnessMeter] = field(default_factory=list)  # per member: the commands it sent, from EXPERIMENT_SKIP_S
 
 
 class TeamWorld:
@@ -54,7 +56,7 @@ class TeamWorld:
         self._queues = [DeliveryQueue[bytes]() for _ in range(n)]
         self.link_up = link_up  # False: the team link is dead (every message lost)
         self.muted: set[int] = set()  # members whose messages are not sent (a member that stops publishing)
-        self.log = TeamLog()
+        self.log = TeamLog(smoothness=[SmoothnessMeter() for _ in cfgs])
         self._k = 0
 
     @property
@@ -88,11 +90,13 @@ class TeamWorld:
         log = self.log
         log.t_s.append(t)
         pos, psi, gam, err = [], [], [], []
-        for w in self.members:
+        for w, meter in zip(self.members, log.smoothness):
             tr = w.vehicle.truth()
             pos.append((tr.pos_ned_m[0], tr.pos_ned_m[1]))
             psi.append(tr.heading_rad)
             streaming = w.last_output is not None and w.last_output.result.step is not None
+            if t >= EXPERIMENT_SKIP_S:
+                _measure(meter, w, streaming)
             gam.append(w.last_output.result.step.gamma if streaming else None)  # type: ignore[union-attr]
             e = w.true_mpf_error_m() if streaming else math.nan
             err.append(e if math.isfinite(e) else None)
@@ -100,6 +104,19 @@ class TeamWorld:
         log.heading_rad.append(psi)
         log.gamma.append(gam)
         log.mpf_error_m.append(err)
+
+
+def _measure(meter: SmoothnessMeter, w: World, streaming: bool) -> None:
+    """One tick of a member's smoothness figures (:mod:`rmpf_link.analysis.smoothness`): what it sent, its gamma_dot and
+    the nominal rate it used (the team's coordinated rate, gamma_dot_d while it follows alone)."""
+    r = w.last_output.result if w.last_output is not None else None
+    if not streaming or r is None or r.step is None or r.setpoint is None:
+        meter.gap()
+        return
+    g = w.engine.guidance
+    coord = w.engine.team.last if w.engine.team is not None else None
+    yaw_rate, speed = g.sent_motion(r.setpoint)
+    meter.add(w.clock.now_s, yaw_rate, speed, r.step.gamma_dot, g.params.gamma_dot_d_m_s if coord is None else coord.nominal_m_s)
 
 
 def _shared(cfg: Config, other: Config) -> list[tuple[str, object, object]]:

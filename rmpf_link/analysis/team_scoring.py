@@ -45,6 +45,12 @@ def min_distance_m(pos_ned_m: np.ndarray) -> float:
     return best
 
 
+def first_engaged_tick(gamma: list[list[float | None]]) -> int | None:
+    """The first tick at which any member streams (has a path parameter), None if none ever does: where the
+    closest approach is counted from."""
+    return next((k for k, row in enumerate(gamma) if any(g is not None for g in row)), None)
+
+
 def rms(x: np.ndarray) -> float | None:
     """Root mean square of every entry (None when empty)."""
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else None

@@ -18,7 +18,8 @@ before it) when flag bit 1 is set. Layout and rules: ``docs/team.md``, "Wire for
                 EKF origins need to agree)
     60     8    ||e_v|| (f64)
     68     8    |e_i|, its spacing error (T-1) (f64, gamma units)
-    76     4    reserved (0)
+    76     4    its escape circle's centre less its position, in the target frame (2 x f16,
+                metres: forward, right; 0 for a vehicle that stops; docs/team.md, "Separation")
 
 Decoding checks structure (magic, version, flags, length), then the tag (when a key is given),
 then every value, and raises only :class:`~rmpf_link.codec.wire.DecodeError` subclasses (the
@@ -51,7 +52,7 @@ VERSION = 2  # 2: the position is in the target frame (1: NED about the sender's
 FLAG_ENGAGED = 0x01
 FLAG_TAG = 0x02
 KNOWN_FLAGS = FLAG_ENGAGED | FLAG_TAG
-_FIXED = struct.Struct("<4sBBBBIddd3dddI")
+_FIXED = struct.Struct("<4sBBBBIddd3ddd2e")
 FIXED_BYTES = _FIXED.size  # 80
 TAG_BYTES = 32
 GAMMA_LIMIT = 1.0e9
@@ -73,6 +74,7 @@ class TeamMessage:
     e_norm_m: float
     spacing_error_m: float
     engaged: bool
+    escape_offset_m: tuple[float, float] = (0.0, 0.0)  # its escape circle's centre less its position (target frame), metres
 
 
 def encode(m: TeamMessage, key: bytes | None = None) -> bytes:
@@ -80,7 +82,7 @@ def encode(m: TeamMessage, key: bytes | None = None) -> bytes:
     flags = (FLAG_ENGAGED if m.engaged else 0) | (FLAG_TAG if key is not None else 0)
     body = _FIXED.pack(
         MAGIC, VERSION, m.index, m.members, flags, m.seq & 0xFFFFFFFF, m.t_unix_s, m.gamma, m.gamma_dot,
-        *m.pos_target_m, m.e_norm_m, m.spacing_error_m, 0,
+        *m.pos_target_m, m.e_norm_m, m.spacing_error_m, *m.escape_offset_m,
     )  # fmt: skip
     if key is None:
         return body
@@ -92,7 +94,7 @@ def decode(data: bytes, key: bytes | None = None) -> TeamMessage:
     """A :class:`TeamMessage` from ``data``; with ``key``, the tag must be there and match."""
     if len(data) < FIXED_BYTES:
         raise Truncated(f"{len(data)} bytes, a team message has at least {FIXED_BYTES}")
-    magic, version, index, members, flags, seq, t, gamma, gamma_dot, pn, pe, pd, e_norm, spacing, _ = _FIXED.unpack_from(data)
+    magic, version, index, members, flags, seq, t, gamma, gamma_dot, pn, pe, pd, e_norm, spacing, of, orr = _FIXED.unpack_from(data)
     if magic != MAGIC:
         raise BadMagic(f"magic {magic!r}, expected {MAGIC!r}")
     if version != VERSION:
@@ -110,7 +112,7 @@ def decode(data: bytes, key: bytes | None = None) -> TeamMessage:
             raise BadTag("no tag, and a key is configured")
         if not hmac.compare_digest(hmac.new(key, data[:FIXED_BYTES], "sha256").digest(), data[FIXED_BYTES:]):
             raise BadTag("the tag does not match")
-    values = (t, gamma, gamma_dot, pn, pe, pd, e_norm, spacing)
+    values = (t, gamma, gamma_dot, pn, pe, pd, e_norm, spacing, of, orr)
     if not all(math.isfinite(x) for x in values):
         raise NonFinite("a field is NaN or infinite")
     if not 0 <= index < members:
@@ -121,7 +123,7 @@ def decode(data: bytes, key: bytes | None = None) -> TeamMessage:
         raise OutOfRange("gamma, gamma_dot, ||e_v|| or the spacing error out of range")
     if max(abs(pn), abs(pe), abs(pd)) > POS_LIMIT_M:
         raise OutOfRange("position out of range")
-    return TeamMessage(index, members, seq, t, gamma, gamma_dot, (pn, pe, pd), e_norm, spacing, bool(flags & FLAG_ENGAGED))
+    return TeamMessage(index, members, seq, t, gamma, gamma_dot, (pn, pe, pd), e_norm, spacing, bool(flags & FLAG_ENGAGED), (of, orr))
 
 
 def _check_key(key: bytes) -> None:

@@ -34,7 +34,9 @@ class TeamConfig:
     max_clock_skew_s: float = 0.5  # a report stamped further in the future than this is rejected (clocks must be synchronised)
     topology: Literal["all", "ring", "explicit"] = "all"  # ring/explicit: only those keys are subscribed (large teams)
     neighbours: tuple[int, ...] = ()  # topology explicit: this member's neighbours
-    min_separation_m: float = 5.0  # closer than this to a member ahead along the path: yield
+    min_separation_m: float = 5.0  # the least distance between members: closer than 2x to one ahead, yield; the command never lets it shrink (0: off)
+    separation_margin_m: float = 0.5  # what the separation's barrier keeps beyond min_separation_m (currents, a turn wider than planned)
+    separation_lag_s: float = 1.0  # how long the vehicle takes to follow a new speed or turn rate (the barrier brakes its escape over it)
     uri: str = "zenoh://tcp/127.0.0.1:7463"  # zenoh:// (peers; member 0 listens there) or zenoh+client:// (a router)
     key_expr: str = "rmpf/team"  # members publish on KEY/NAME/INDEX
     hmac_key_file: str | None = None  # a passphrase file (key = SHA-256, as target_link.hmac_key_file): team messages are tagged and checked
@@ -63,6 +65,8 @@ class TeamConfig:
             )  # fmt: skip
         non_negative("max_clock_skew_s", self.max_clock_skew_s)
         non_negative("min_separation_m", self.min_separation_m)
+        non_negative("separation_margin_m", self.separation_margin_m)
+        non_negative("separation_lag_s", self.separation_lag_s)
         if self.spacing_m is not None and len(self.spacing_m) != self.members:
             raise InvalidValue("spacing_m", list(self.spacing_m), f"expected one offset per member ({self.members})")
         if self.topology == "explicit":

@@ -103,10 +103,11 @@ def coordinate(
 ) -> Coordination:
     """(T-1)-(T-4') for member ``index`` at path parameter ``gamma`` with its fresh ``neighbours`` (at least one).
 
-    ``yield_floor_m_s``: the least nominal rate the yield may leave (:func:`steerage_rate_m_s`;
-    -inf: none, a vehicle that can stop). The yield never lowers the nominal rate below it,
-    nor at all where the rate without the yield is already below it; ``yield_factor`` is the
-    factor applied.
+    ``yield_floor_m_s``: the steerage rate of (T-4') (:func:`steerage_rate_m_s`; -inf: none, a
+    vehicle that can stop). Wherever the team changes the rate (c_i != 0 or y_i < 1), the nominal
+    rate is at least that: neither the consensus nor the yield leaves a path point its vehicle
+    cannot follow. ``yield_factor`` is the factor applied to gamma_dot_d + c_i (above 1 where the
+    floor raised it).
     """
     e = spacing_error(gamma, offsets, index, neighbours, period)
     c = -max(-max_rate_m_s, min(max_rate_m_s, gain_1_s * e)) if gain_1_s > 0.0 else 0.0
@@ -116,9 +117,10 @@ def coordinate(
         if d_min > 0.0 and n.distance_m < 2.0 * d_min and wrap(n.gamma - gamma, period) > 0.0:
             y = min(y, max(0.0, min(1.0, (n.distance_m - d_min) / d_min)))
     free = gamma_dot_d + c  # > 0: c_max < gamma_dot_d
-    if y < 1.0 and y * free < yield_floor_m_s:  # (T-4')
-        y = max(y, min(1.0, yield_floor_m_s / free))
-    return Coordination(y * free, c, y, e)
+    nominal = y * free
+    if (y < 1.0 or c != 0.0) and nominal < yield_floor_m_s:  # (T-4')
+        nominal = yield_floor_m_s
+    return Coordination(nominal, c, nominal / free, e)
 
 
 def steerage_rate_m_s(

@@ -51,6 +51,53 @@ REJECTION_REASONS = (
 class _Held:
     msg: TeamMessage
     t_mono_s: float  # the sender's time on this daemon's monotonic clock
+    centre_vel_m_s: tuple[float, float] = (0.0, 0.0)  # its escape centre's rate in the target frame (report_rate)
+    offset_rate_m_s: tuple[float, float] = (0.0, 0.0)  # and its escape offset's
+
+
+@dataclass(frozen=True)
+class NeighbourCentre:
+    """A neighbour's escape circle now, in the target frame (docs/team.md, "Separation"): advanced from its report."""
+
+    index: int
+    centre_m: tuple[float, float]  # forward, right: its report's centre c_j moved with its rate over the report's age
+    vel_m_s: tuple[float, float]  # dc_j/dt in the target frame (report_rate)
+    offset_m: tuple[float, float]  # q_j = c_j - p_j, moved likewise and kept at its length rho_j
+    offset_rate_m_s: tuple[float, float]  # dq_j/dt in the target frame
+    age_s: float
+
+
+def escape_centre_m(msg: TeamMessage) -> tuple[float, float]:
+    """c_j of (T-7) in the target frame, from a team message: its position plus its escape offset."""
+    return (msg.pos_target_m[0] + msg.escape_offset_m[0], msg.pos_target_m[1] + msg.escape_offset_m[1])
+
+
+def report_rate(
+    now_m: tuple[float, float], t_s: float, previous_m: tuple[float, float] | None, previous_t_s: float, max_gap_s: float
+) -> tuple[float, float]:
+    """How fast a member's escape centre (or offset) moves in the target frame: the difference of its two last reports
+    over their interval (zero for a first report, or one more than ``max_gap_s`` after the one before). A member and
+    its neighbours apply the same rule to the same messages, so a member knows what its neighbours predict of it."""
+    dt = t_s - previous_t_s
+    if previous_m is None or not 0.0 < dt <= max_gap_s:
+        return (0.0, 0.0)
+    return ((now_m[0] - previous_m[0]) / dt, (now_m[1] - previous_m[1]) / dt)
+
+
+def advanced_report(
+    centre_m: tuple[float, float], vel_m_s: tuple[float, float], offset_m: tuple[float, float],
+    offset_rate_m_s: tuple[float, float], age_s: float,
+) -> tuple[tuple[float, float], tuple[float, float]]:  # fmt: skip
+    """(centre, offset) of a report advanced ``age_s`` with their rates; the offset keeps its length rho."""
+    c = (centre_m[0] + vel_m_s[0] * age_s, centre_m[1] + vel_m_s[1] * age_s)
+    q = (offset_m[0] + offset_rate_m_s[0] * age_s, offset_m[1] + offset_rate_m_s[1] * age_s)
+    rho, n = math.hypot(*offset_m), math.hypot(*q)
+    return c, ((q[0] * rho / n, q[1] * rho / n) if n > 0.0 else offset_m)
+
+
+def to_f16(x: float) -> float:
+    """x as the wire's float16 carries it (the escape offset: what a member's neighbours will read)."""
+    return float(np.float16(x))
 
 
 @dataclass
@@ -68,6 +115,8 @@ class TeamStats:
     spacing_n: int = 0
     min_distance_m: float = math.inf
     separation_yield_ticks: int = 0
+    separation_filter_ticks: int = 0  # ticks the separation filter changed the command ((T-11))
+    least_barrier_m: float = math.inf  # the least h_ij of (T-10) seen
 
 
 def target_frame_position_m(pos_ned_m: Sequence[float], target: TargetState) -> tuple[float, ...]:
@@ -175,6 +224,9 @@ class TeamMember:
         self._rate_t_s: float | None = None
         self._loss = _LossMeter(LOSS_WINDOW_S)
         self.last: Coordination | None = None
+        self._offset = (0.0, 0.0)  # this vehicle's escape offset c - p (target frame), as the wire carries it
+        self._sent_escape: tuple[float, tuple[float, float], tuple[float, float]] | None = None  # last message's (t_unix, c, q)
+        self._sent_rates = ((0.0, 0.0), (0.0, 0.0))  # ... and the rates its neighbours take for them (report_rate)
 
     # ------------------------------------------------------------------ in
     def on_bytes(self, payload: bytes, arrival_s: float, wall_minus_mono_s: float) -> str | None:
@@ -216,7 +268,11 @@ class TeamMember:
             lost = gap - 1 if 1 < gap < 0x80000000 else 0  # a restarted sender (seq from 0 again) counts no loss
             self.stats.lost += lost
             self._loss.add(arrival_s, lost)
-        self._held[m.index] = _Held(m, t_mono)
+        prev_t = 0.0 if held is None else held.msg.t_unix_s
+        gap = self.cfg.neighbour_timeout_s
+        vel = report_rate(escape_centre_m(m), m.t_unix_s, None if held is None else escape_centre_m(held.msg), prev_t, gap)
+        turn = report_rate(m.escape_offset_m, m.t_unix_s, None if held is None else held.msg.escape_offset_m, prev_t, gap)
+        self._held[m.index] = _Held(m, t_mono, vel, turn)
         self.stats.seen.add(m.index)
         return None
 
@@ -230,15 +286,28 @@ class TeamMember:
                 out[j] = (h.msg, max(0.0, age))
         return out
 
+    def centres(self, now_s: float) -> list[NeighbourCentre]:
+        """Every fresh neighbour's escape circle now (docs/team.md, "Separation"): its reported centre advanced
+        with its centre velocity over the report's age, in the target frame."""
+        out = []
+        for j, (m, age) in sorted(self.fresh(now_s).items()):
+            held = self._held[j]
+            c, q = advanced_report(escape_centre_m(m), held.centre_vel_m_s, m.escape_offset_m, held.offset_rate_m_s, age)
+            out.append(NeighbourCentre(j, c, held.centre_vel_m_s, q, held.offset_rate_m_s, age))
+        return out
+
     def coordinate(
-        self, now_s: float, gamma: float, pos_target_m: tuple[float, ...], yield_floor_m_s: float = -math.inf
-    ) -> Coordination | None:
+        self, now_s: float, gamma: float, pos_target_m: tuple[float, ...], yield_floor_m_s: float = -math.inf,
+        escape_offset_m: tuple[float, float] = (0.0, 0.0),
+    ) -> Coordination | None:  # fmt: skip
         """The coordination of this tick (:func:`~rmpf_link.control.coordination.coordinate`); None: no fresh neighbour.
 
         ``pos_target_m``: this vehicle in the target frame (:func:`target_frame_position_m`), as the
         neighbours report theirs: distances between members need no common EKF origin.
         ``yield_floor_m_s``: (T-4'), the least rate the separation yield may leave.
+        ``escape_offset_m``: this vehicle's escape circle (T-7), c - p in the target frame, for its next message.
         """
+        self._offset = (to_f16(escape_offset_m[0]), to_f16(escape_offset_m[1]))
         fresh = self.fresh(now_s)
         if not fresh or (self.cfg.topology != "all" and len(fresh) < len(self.neighbours)):
             # ring / explicit: the gaps are to those neighbours; with one of them unheard a member
@@ -306,19 +375,42 @@ class TeamMember:
             return None
         sent = self._sent
         heartbeat = self.heartbeat_s(now_s)
+        p = (float(pos_target_m[0]), float(pos_target_m[1]), float(pos_target_m[2]) if len(pos_target_m) > 2 else 0.0)
+        centre = (p[0] + self._offset[0], p[1] + self._offset[1])
         if sent is not None and c.event_threshold_m > 0.0 and now_s - sent[0] < heartbeat - PUBLISH_SLACK_S:
             predicted = sent[1] + sent[2] * (now_s - sent[0])
-            if abs(wrap(gamma - predicted, self.period)) < c.event_threshold_m:
+            if abs(wrap(gamma - predicted, self.period)) < c.event_threshold_m and self._centre_predicted(now_s - sent[0], centre):
                 return None
             self.stats.published_events += 1
         self._last_slot = slot
         self._sent = (now_s, gamma, rate)
+        prev = self._sent_escape
+        prev_t = 0.0 if prev is None else prev[0]
+        self._sent_rates = (
+            report_rate(centre, t_unix_s, None if prev is None else prev[1], prev_t, c.neighbour_timeout_s),
+            report_rate(self._offset, t_unix_s, None if prev is None else prev[2], prev_t, c.neighbour_timeout_s),
+        )
+        self._sent_escape = (t_unix_s, centre, self._offset)
         spacing = abs(self.last.spacing_error_m) if self.last is not None else 0.0
-        p = (float(pos_target_m[0]), float(pos_target_m[1]), float(pos_target_m[2]) if len(pos_target_m) > 2 else 0.0)
-        msg = TeamMessage(c.index, c.members, self._seq, t_unix_s, gamma, rate, p, e_norm_m, spacing, engaged)
+        msg = TeamMessage(c.index, c.members, self._seq, t_unix_s, gamma, rate, p, e_norm_m, spacing, engaged, self._offset)
         self._seq = (self._seq + 1) & 0xFFFFFFFF
         self.stats.published += 1
         return team_wire.encode(msg, self.key)
+
+    def _centre_predicted(self, since_s: float, centre: tuple[float, float]) -> bool:
+        """This vehicle's escape centre and offset are each within ``team.event_threshold_m`` of where its neighbours
+        put them (:meth:`centres`: the last message's, advanced with their rates)."""
+        sent = self._sent_escape
+        if sent is None:
+            return False
+        c, q = advanced_report(sent[1], self._sent_rates[0], sent[2], self._sent_rates[1], since_s)
+        d = self.cfg.event_threshold_m
+        return math.hypot(centre[0] - c[0], centre[1] - c[1]) < d and math.hypot(self._offset[0] - q[0], self._offset[1] - q[1]) < d
+
+    def report_due_s(self, now_s: float) -> float:
+        """How old a neighbour's report may grow before another should have come: its heartbeat (taken as this
+        member's own, for the losses measured here) and up to a slot's wait and a tick on either side."""
+        return self.heartbeat_s(now_s) + 2.0 / self.cfg.publish_rate_hz
 
     def heartbeat_s(self, now_s: float) -> float:
         """The heartbeat for the losses measured until ``now_s`` (:func:`heartbeat_interval_s`)."""
@@ -351,6 +443,8 @@ class TeamMember:
             "spacing_error_m_rms": math.sqrt(st.spacing_sq_sum / st.spacing_n) if st.spacing_n else None,
             "min_distance_m": st.min_distance_m if math.isfinite(st.min_distance_m) else None,
             "separation_yield_ticks": st.separation_yield_ticks,
+            "separation_filter_ticks": st.separation_filter_ticks,
+            "least_barrier_m": st.least_barrier_m if math.isfinite(st.least_barrier_m) else None,
             "messages": {
                 "published": st.published, "published_events": st.published_events,
                 "received": st.received, "accepted": st.accepted, "lost": st.lost,

@@ -9,6 +9,7 @@ import random
 
 import pytest
 
+from rmpf_link.analysis.smoothness import FIGURES
 from rmpf_link.cli import main as cli_main
 from rmpf_link.codec import team_wire
 from rmpf_link.config.sim import ChannelConfig
@@ -41,10 +42,39 @@ def test_consensus_converges_from_random_phases_with_every_link_up(seed):
 
 def test_every_case_has_a_unique_name_and_its_members_links():
     names = [c.name for c in E.CASES]
-    assert len(set(names)) == len(names) == 13
+    assert len(set(names)) == len(names) == 15
     assert {"n3_loss0_coordinated", "n3_loss0.3_coordinated", "n5_loss0.6_independent", "mixed_imc_mavlink"} <= set(names)
     assert E.MIXED.member_links == ("imc", "mavlink", "mavlink") and (E.MIXED.loss, E.MIXED.coordination) == (0.3, True)
     assert all(c.member_links == ("mavlink",) * c.members for c in E.CASES if c is not E.MIXED)
+    assert (E.PACKED.name, E.PACKED.members, E.PACKED.min_separation_m, E.PACKED.start) == ("packed_20", 20, 2.0, "packed")
+    assert (E.PAPER_SPEED.name, E.PAPER_SPEED.members, E.PAPER_SPEED.loss) == ("paper_speed_3", 3, 0.3)
+    assert E.PACKED.target_speed_m_s == E.PAPER_SPEED.target_speed_m_s == 1.0
+
+
+def test_the_packed_start_is_the_bench_s_fleet_on_its_places():
+    cfg = E.member_config(0, 20, True, (0.0, 0.0), 0.0, (0.0, 0.0), 0)
+    poses = E.packed_starts(20, 0, cfg.path)
+    gaps = [math.dist(poses[i][0], poses[(i + 1) % 20][0]) for i in range(20)]
+    assert min(gaps) == pytest.approx(4.27, abs=0.01) and max(gaps) == pytest.approx(8.23, abs=0.01)  # 6.3 m, +-0.05 rad
+    assert all(h == E.TARGET_START_HEADING_RAD for _, h, _ in poses)  # facing the target's heading: half must turn round
+    assert all(math.dist(p, E.TARGET_START_NED_M) == pytest.approx(cfg.path.radius_m) for p, _, _ in poses)
+
+
+def test_a_packed_team_of_20_never_comes_closer_than_its_separation():
+    """packed_20 over its start, where half the boats turn round in the crowd (the goal: from the first engagement)."""
+    r = E.run_case(E.PACKED, duration_s=150.0, settle_s=120.0)
+    assert r["min_separation_m"] == 2.0 and all(r["engaged"])
+    assert r["min_distance_m"] >= r["min_separation_m"]
+
+
+def test_three_boats_hold_their_spacing_at_the_paper_s_target_speed():
+    """paper_speed_3: spacing <= 1 m RMS and every member's MPF error <= 0.5 m with the target at 1 m/s, 30 % loss."""
+    r = E.run_case(E.PAPER_SPEED)
+    assert r["name"] == "paper_speed_3" and r["target_speed_m_s"] == 1.0 and all(r["engaged"])
+    assert r["spacing_error_rms_m"] <= 1.0
+    assert max(r["mpf_error_rms_m"]) <= 0.5
+    assert r["min_distance_m"] >= r["min_separation_m"] == 5.0
+    assert set(r["smoothness"]) >= {"yaw_rate_sign_flips_per_s", "progress_ratio"} and r["smoothness"]["progress_ratio"] > 0.5
 
 
 def test_the_lauv_member_is_config_lauv_yaml_and_shares_the_team_s_settings():
@@ -95,6 +125,8 @@ def test_the_experiment_s_rows_follow_its_cases_with_names_and_links(monkeypatch
     ]
     text = E.table(data)
     assert "mixed_imc_mavlink" in text and "imc,mavlink,mavlink" in text and "3 mavlink" in text
+    for r in data["cases"]:
+        assert r["min_separation_m"] == 5.0 and r["min_distance_m"] is not None and set(r["smoothness"]) == set(FIGURES)
 
 
 def members(n: int = 3, seed: int = 0) -> list:

@@ -76,17 +76,24 @@ def test_separation_yields_to_the_member_ahead_only():
     assert coordinate(0.0, None, 0, [at_min], L, 1.0, 0.0, 0.5, 0.0).yield_factor == 1.0  # separation off
 
 
-def test_the_yield_never_slows_a_vehicle_that_needs_way_on_below_its_steerage_rate():
-    """(T-4'): stopped at d_min, the nominal rate is the floor; where even the free rate is below it, no yield."""
+def test_the_team_never_slows_a_vehicle_that_needs_way_on_below_its_steerage_rate():
+    """(T-4'): stopped at d_min, the nominal rate is the floor; where even the free rate is below it, the floor too."""
     at_min = Neighbour(1, 2.0, 5.0)
     c = coordinate(0.0, None, 0, [at_min], L, 1.0, 0.0, 0.5, 5.0, yield_floor_m_s=0.6)
     assert c.nominal_m_s == pytest.approx(0.6) and c.yield_factor == pytest.approx(0.6)
     half = Neighbour(1, 2.0, 7.5)  # asks for y = 0.5, above the floor: unchanged
     assert coordinate(0.0, None, 0, [half], L, 1.0, 0.0, 0.5, 5.0, yield_floor_m_s=0.3).yield_factor == pytest.approx(0.5)
     slow_side = coordinate(0.0, None, 0, [at_min], L, 1.0, 0.0, 0.5, 5.0, yield_floor_m_s=1.5)
-    assert slow_side.yield_factor == 1.0 and slow_side.nominal_m_s == 1.0  # the law's own rate: no further slowing
+    assert slow_side.nominal_m_s == 1.5 and slow_side.yield_factor == 1.5  # a path point its boat can follow
     free = coordinate(0.0, None, 0, [Neighbour(1, 2.0, 50.0)], L, 1.0, 0.0, 0.5, 5.0, yield_floor_m_s=1.5)
-    assert free.nominal_m_s == 1.0  # the floor only bounds a yield; it never speeds a member up
+    assert free.nominal_m_s == 1.0  # the team changed nothing (c = 0, y = 1): the law's own rate, as alone
+    # the consensus slows it (c < 0) or speeds it (c > 0) into the band its boat cannot follow: the floor
+    slowed = coordinate(0.0, None, 0, [Neighbour(1, 1.0, 50.0), Neighbour(2, -60.0, 50.0)], L, 1.0, 0.5, 0.5, 5.0,
+                        yield_floor_m_s=1.2)  # fmt: skip
+    assert slowed.correction_m_s < 0.0 and slowed.nominal_m_s == pytest.approx(1.2)
+    sped = coordinate(0.0, None, 0, [Neighbour(1, 60.0, 50.0), Neighbour(2, -1.0, 50.0)], L, 1.0, 0.5, 0.5, 5.0,
+                      yield_floor_m_s=1.6)  # fmt: skip
+    assert sped.correction_m_s == 0.5 and sped.nominal_m_s == pytest.approx(1.6)
 
 
 def test_steerage_rate_is_where_the_path_point_moves_ahead_at_the_steerage_speed():
@@ -116,9 +123,9 @@ def test_the_nominal_rate_is_finite_bounded_and_never_negative(gamma, others, ga
     nb = [Neighbour(j + 1, g, d) for j, (g, d) in enumerate(others)]
     c = coordinate(gamma, None, 0, nb, L, gd, gain, c_max, 5.0, yield_floor_m_s=floor)
     assert math.isfinite(c.nominal_m_s) and abs(c.correction_m_s) <= c_max + 1e-12
-    assert 0.0 <= c.nominal_m_s <= gd + c_max + 1e-12
+    assert 0.0 <= c.nominal_m_s <= max(gd + c_max, floor) + 1e-12
     free = gd + c.correction_m_s
-    assert c.nominal_m_s == pytest.approx(free) or c.nominal_m_s >= min(free, floor) - 1e-12  # (T-4')
+    assert c.nominal_m_s == pytest.approx(free) or c.nominal_m_s >= floor - 1e-12  # (T-4')
     assert -L / 2 - 1e-9 <= c.spacing_error_m <= L / 2 + 1e-9
 
 

@@ -257,3 +257,25 @@ def test_a_neighbours_position_moves_along_the_path_with_its_gamma_since_its_rep
     far = TeamMessage(2, 3, 0, WALL + 98.0, 60.0, 1.0, tuple(float(x) for x in p.position(60.0)) + (0.0,), 0.1, 0.0, True)
     m.on_bytes(team_wire.encode(far), 98.0, WALL)
     assert m._neighbour(2, far, 2.0, here).distance_m == pytest.approx(math.dist(here, p.position(60.0)))  # out of reach: as reported
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.tuples(st.floats(-100, 100), st.floats(-100, 100)))
+def test_the_escape_offset_goes_as_float16_in_the_old_reserved_word(offset):
+    """Offset 76: the escape offset q = c - p (T-7), 2 x f16; a sender without it sends zeros there."""
+    q = (float(np.float16(offset[0])), float(np.float16(offset[1])))
+    b = team_wire.encode(msg(escape_offset_m=q))
+    assert struct.unpack_from("<2e", b, 76) == q and team_wire.decode(b).escape_offset_m == q
+    assert team_wire.decode(team_wire.encode(msg())).escape_offset_m == (0.0, 0.0)
+
+
+def test_a_neighbours_escape_circle_is_advanced_with_the_rate_of_its_last_two_reports():
+    """report_rate / centres of rmpf_link/guidance/team.py: centre c_j = p_j + q_j moved on over the report's age,
+    the offset turned with its rate and kept at its length."""
+    m = member()
+    m.on_bytes(team_wire.encode(msg(1, 0, 100.0, pos_target_m=(0.0, 0.0, 0.0), escape_offset_m=(0.0, 1.5))), 100.0, WALL)
+    m.on_bytes(team_wire.encode(msg(1, 1, 101.0, pos_target_m=(1.0, 0.0, 0.0), escape_offset_m=(0.0, 1.5))), 101.0, WALL)
+    (nc,) = m.centres(102.0)
+    assert nc.index == 1 and nc.age_s == pytest.approx(1.0)
+    assert nc.vel_m_s == pytest.approx((1.0, 0.0)) and nc.centre_m == pytest.approx((2.0, 1.5))
+    assert nc.offset_m == pytest.approx((0.0, 1.5)) and nc.offset_rate_m_s == pytest.approx((0.0, 0.0))
