@@ -186,3 +186,15 @@ def test_two_boats_that_start_apart_never_come_closer_than_the_separation(h0, h1
     g = 20.0 * np.array([math.cos(goal_bearing), math.sin(goal_bearing)])
     least = _fly_two(p, [(0.0, 0.0, h0), (12.0 * b[0], 12.0 * b[1], h1)], [12.0 * b + g, -g], 40.0)
     assert least >= D_MIN
+
+
+def test_a_vehicle_flown_by_its_velocity_stops_short_of_a_neighbour_and_keeps_its_vertical():
+    """filter_velocity (rho = 0, the escape is to stop): heading at a still neighbour 4 m ahead (h = 1.5 m), the
+    velocity toward it is cut to (alpha / 2) h; across it, nothing changes."""
+    p = params(fully_actuated=True)
+    ahead = obstacle(np.array([4.0, 0.0]), np.zeros(2))
+    f = S.filter_velocity(p, np.zeros(3), np.array([2.0, 0.0, 0.3]), np.zeros(2), np.zeros(2), [ahead])
+    assert f.acted and f.command[0] == pytest.approx(0.5 * 1.5) and f.command[1] == pytest.approx(0.0, abs=1e-9)
+    assert f.command[2] == 0.3 and f.least_barrier_m == pytest.approx(1.5)
+    across = S.filter_velocity(p, np.zeros(3), np.array([0.0, 2.0, 0.0]), np.zeros(2), np.zeros(2), [ahead])
+    assert not across.acted and list(across.command) == [0.0, 2.0, 0.0]
