@@ -1,16 +1,16 @@
 """Simulation speed: the lockstep world's real-time factor and the 100-run Monte Carlo of the paper scenario.
 
-* Lockstep: :class:`sim.lockstep.World` (SITL vehicle at 100 Hz, target simulator, the daemon's
+* Lockstep: :class:`sim.worlds.lockstep.World` (SITL vehicle at 100 Hz, target simulator, the daemon's
   engine at 10 Hz; message objects across the loopback, ``codec=False``), the vehicle starting
   near the target; simulated seconds per wall second over a window after engagement. Beside it:
   the same with every MAVLink 2 frame packed and parsed (``codec=True``), the SITL vehicle and
   the target simulator alone (issue 3's figure: the
   vehicle in GUIDED taking a 10 Hz setpoint as message objects, no daemon, no codec), the scalar
-  paper scenario (``sim.scenario.run``: no codec, no daemon shell) and the floor set by the
+  paper scenario (``sim.worlds.scenario.run``: no codec, no daemon shell) and the floor set by the
   MAVLink codec (its per-call cost times the messages per simulated second).
 * Monte Carlo: 100 runs (seeds 0..99) of the 900 s paper scenario with FOSM-DO and the paper
-  filter through :func:`sim.batch.run_batch` (vectorised across runs, both cores); baseline: one
-  scalar ``sim.scenario.run`` timed here, extrapolated to 100 runs on 2 processes.
+  filter through :func:`sim.experiments.batch.run_batch` (vectorised across runs, both cores); baseline: one
+  scalar ``sim.worlds.scenario.run`` timed here, extrapolated to 100 runs on 2 processes.
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ from typing import Any
 
 from bench.common import Figures
 from rmpf_link.config import config_from_dict
-from sim.batch import run_batch
-from sim.lockstep import World
-from sim.scenario import Scenario, run as scalar_run
+from sim.experiments.batch import run_batch
+from sim.worlds.lockstep import World
+from sim.worlds.scenario import Scenario, run as scalar_run
 
 NEAR = {
     "vehicle_sim": {"initial_pos_ned_m": [90.0, 0.0], "initial_heading_rad": -1.57},

@@ -1,8 +1,8 @@
 """rmpf-sim: the bundled simulators.
 
 Subcommands are implemented in their own modules, each exposing ``add_arguments(parser)``
-and ``run(args) -> int``: ``vehicle`` (sim.vehicle_main), ``target`` (sim.target_main),
-``experiment`` (sim.experiments). Exit codes: 0 ok, 2 bad usage or bad config.
+and ``run(args) -> int``: ``vehicle`` (sim.mains.vehicle), ``target`` (sim.mains.target),
+``experiment`` (sim.experiments.command). Exit codes: 0 ok, 2 bad usage or bad config.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from rmpf_link.cli.dispatch import build_parser as build_subcommand_parser
 from rmpf_link.cli.dispatch import main as main_subcommand
 
 SUBCOMMANDS = {
-    "vehicle": ("sim.vehicle_main", "SITL vehicle emulating an ArduPilot Rover/boat (or PX4) over MAVLink 2, or a DUNE LAUV over IMC"),
-    "target": ("sim.target_main", "target simulator publishing its pose over a lossy link"),
-    "experiment": ("sim.experiments", "lockstep experiments (paper, loss, outage, current, start-bearing, 3d, ais)"),
+    "vehicle": ("sim.mains.vehicle", "SITL vehicle emulating an ArduPilot Rover/boat (or PX4) over MAVLink 2, or a DUNE LAUV over IMC"),
+    "target": ("sim.mains.target", "target simulator publishing its pose over a lossy link"),
+    "experiment": ("sim.experiments.command", "lockstep experiments (paper, loss, outage, current, start-bearing, 3d, ais, team, smoothness, faults)"),
 }
 
 

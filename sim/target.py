@@ -4,7 +4,7 @@ trajectory -> measured pose at ``publish_rate_hz`` on the grid t_k = k / rate (G
 ``meas_var_pos_m2`` per axis, ``meas_var_heading_rad2``, optionally velocity) with sequence
 number k and source time in UNIX seconds -> bytes (the core wire format, HMAC-tagged when a
 key is given, or a MAVLink FOLLOW_TARGET / GLOBAL_POSITION_INT frame) -> the lossy channel ->
-payloads due for sending. The process (``sim.target_main``) and lockstep runs drive the same
+payloads due for sending. The process (``sim.mains.target``) and lockstep runs drive the same
 :class:`TargetSimulator`; only who sends the due payloads differs.
 """
 

@@ -4,7 +4,7 @@ One tick of robust MPF for n = 2, :func:`planar_step`, written once over a small
 operations (:class:`Ops`). Over :data:`SCALAR_OPS` (``math`` and the builtins) it runs on
 Python floats with no numpy call on the hot path (whose fixed cost is ~0.5-1 us per call and
 which :func:`~rmpf_link.control.step.mpf_step` makes ~40 times a tick); over
-``sim.batch.NUMPY_OPS`` the same statements run on arrays, one entry per Monte Carlo run. The
+``sim.experiments.batch.NUMPY_OPS`` the same statements run on arrays, one entry per Monte Carlo run. The
 kernel uses only ``+ - * /``, comparisons of Python scalars (``dt``, the law's flags) and the
 operations of the namespace, so both paths compute the same numbers in the same order.
 ``bench/RESULTS.md`` has the measurements that showed no slowdown against the two hand-written
@@ -55,7 +55,7 @@ class Ops:
     """The operations a tick uses besides ``+ - * /`` and comparisons of scalars, as one namespace.
 
     :data:`SCALAR_OPS` binds them to :mod:`math` and the builtins (the daemon's tick);
-    ``sim.batch.NUMPY_OPS`` to their elementwise numpy forms (the Monte Carlo, one array
+    ``sim.experiments.batch.NUMPY_OPS`` to their elementwise numpy forms (the Monte Carlo, one array
     entry per run). ``remainder(a, p)`` is IEEE ``math.remainder``; ``wrap`` is
     :func:`~rmpf_link.model.geometry.wrap_angle_rad` ([-pi, pi)); ``saturate(x, lo, hi)`` is
     ``minimum(maximum(x, lo), hi)`` with NaN counted as 0 (infinities clip); ``minimum`` /
@@ -298,7 +298,7 @@ def planar_step(
 ) -> tuple[FastState, FastOutput]:
     """One planar tick (see the module docstring); ``dt`` is the time since the previous tick (0 on the first).
 
-    With ``ops`` an array namespace (``sim.batch.NUMPY_OPS``), the positions, rotations, target
+    With ``ops`` an array namespace (``sim.experiments.batch.NUMPY_OPS``), the positions, rotations, target
     and the fields of ``s`` are arrays (one entry per run) and so is every output; ``dt``, the
     flags of ``s`` and ``law`` stay Python scalars shared by all runs. ``nominal_m_s`` replaces
     gamma_dot_d in (5) (a team's coordination, (T-3) of docs/team.md; None: gamma_dot_d);

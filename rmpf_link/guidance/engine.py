@@ -76,7 +76,7 @@ class DaemonEngine(EngineBase):
     message from the autopilot, :meth:`on_target_datum` for every datum of the target link (wire
     bytes, or a MAVLink FOLLOW_TARGET / GLOBAL_POSITION_INT that the link has parsed), and
     :meth:`tick` at the loop rate, which returns the messages to send and the flight-log record.
-    The daemon loop (:mod:`rmpf_link.daemon.loop`) and the lockstep world (:mod:`sim.lockstep`)
+    The daemon loop (:mod:`rmpf_link.daemon.loop`) and the lockstep world (:mod:`sim.worlds.lockstep`)
     drive the same engine; neither adds logic of its own.
     """
 

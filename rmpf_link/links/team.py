@@ -11,7 +11,7 @@ By ``team.uri``:
   router is away.
 
 In-process runs (tests, experiments) carry team messages without a link: the lockstep team
-world (``sim/team_world.py``) hands them to each engine through a simulated lossy channel.
+world (``sim/worlds/team.py``) hands them to each engine through a simulated lossy channel.
 
 Messages are published with congestion control DROP and ``express`` (a team report is
 perishable: the next one replaces it), each at the instant of its slot on the team's grid of

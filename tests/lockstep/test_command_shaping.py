@@ -13,7 +13,7 @@ import pytest
 from rmpf_link.config import config_from_dict
 from rmpf_link.control import actuation
 from rmpf_link.control.shaping import CLASS_DEFAULTS
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 
 
 def test_converged_every_step_sent_is_within_the_class_limits_and_the_observers_see_what_was_sent():

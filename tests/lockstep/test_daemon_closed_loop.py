@@ -9,7 +9,7 @@ import pytest
 
 from rmpf_link.config import config_from_dict
 from rmpf_link.guidance.engine import DaemonEngine
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 
 NEAR_PATH = {  # the SITL boat near the path, with the boat's minimum speed (config/boat.yaml)
     "vehicle_sim": {"initial_pos_ned_m": [90.0, 0.0], "initial_heading_rad": -1.57},

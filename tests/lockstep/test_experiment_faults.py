@@ -1,4 +1,4 @@
-"""``rmpf-sim experiment faults`` (sim/experiment_faults.py): the four cases on the default boat, the JSON, the goals."""
+"""``rmpf-sim experiment faults`` (sim/experiments/faults.py): the four cases on the default boat, the JSON, the goals."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import json
 import pytest
 
 from rmpf_link.analysis.smoothness import FIGURES
-from sim import experiment_faults as ef
-from sim import experiments
+from sim.experiments import faults as ef
+from sim.experiments import command as experiments
 
 ROW_KEYS = {"resumed", "resumed_after_s", "final_state", "states_seen", "rms_last_120s_m", "max_error_m"}
 

@@ -1,4 +1,4 @@
-"""``rmpf-sim experiment smoothness`` (sim/experiment_smoothness.py): every plant, the JSON, the infeasible ROV.
+"""``rmpf-sim experiment smoothness`` (sim/experiments/smoothness.py): every plant, the JSON, the infeasible ROV.
 
 The whole experiment (600 s a plant, scored from 120 s; ~80 s on two shared cores). Every goal of issue 24 is
 asserted on every plant with the defaults: what the shaping and the steady-progress rule guarantee by construction
@@ -14,7 +14,7 @@ import json
 import pytest
 
 from sim.cli import main as sim_main
-from sim.experiment_smoothness import GOALS, PLANTS
+from sim.experiments.smoothness import GOALS, PLANTS
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ from rmpf_link.analysis.smoothness import FIGURES
 from rmpf_link.config import Config
 from rmpf_link.config.sim import TargetSimConfig
 from sim.cli import main as sim_main
-from sim.start_bearing import CONVERGE_WITHIN_S, CONVERGED_BELOW_M, Start, experiment_start_bearing, start_config
+from sim.experiments.start_bearing import CONVERGE_WITHIN_S, CONVERGED_BELOW_M, Start, experiment_start_bearing, start_config
 from sim.trajectories import trajectory_from_config
 
 BEARINGS_DEG = tuple(float(b) for b in range(0, 360, 45))

@@ -8,7 +8,7 @@ import pytest
 
 from rmpf_link.analysis.smoothness import FIGURES
 from sim.cli import main as sim_main
-from sim.scenario import Scenario, run
+from sim.worlds.scenario import Scenario, run
 
 
 def test_paper_json_schema_and_qualitative_result(tmp_path, capsys):

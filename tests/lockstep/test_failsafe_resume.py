@@ -1,8 +1,8 @@
 """Resume after an autopilot failsafe in closed loop (in-process, simulated clock, the MAVLink codec on).
 
 The default daemon flies the default SITL boat (ArduPilot Rover) or a PX4 boat; the SITL's GPS goes
-off and on (:meth:`~sim.lockstep.World.set_gps`), ground stations act through
-:meth:`~sim.lockstep.World.pilot_set_mode` / ``pilot_arm``. What the operator sees (log lines,
+off and on (:meth:`~sim.worlds.lockstep.World.set_gps`), ground stations act through
+:meth:`~sim.worlds.lockstep.World.pilot_set_mode` / ``pilot_arm``. What the operator sees (log lines,
 STATUSTEXTs) and what goes to ``summary.json`` are checked with the behaviour.
 """
 
@@ -14,7 +14,7 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from rmpf_link.config import Config, config_from_dict
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 
 HOLD, GUIDED, MANUAL = 4, 15, 0
 LOST_AT_S, BACK_AT_S = 60.0, 80.0

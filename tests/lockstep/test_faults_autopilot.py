@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import pytest
 
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 from sim.vehicle import Vehicle
 from tests.lockstep.test_faults_target import TRACK_ERR_M, config, run_ticks, sent_texts, transitions, world
 

@@ -18,7 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from rmpf_link.config import Config, config_from_dict
 from rmpf_link.guidance.engine import DaemonEngine
 from rmpf_link.guidance.intake import Verdict
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 from sim.trajectories.base import Trajectory, TruthState
 
 # the SITL boat starting ~10 m off the path, with the boat's minimum speed (config/boat.yaml)

@@ -23,7 +23,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from rmpf_link.codec.wire import TargetSample, encode_sample
 from rmpf_link.config import Config
 from rmpf_link.mavlink.setpoints import TYPE_MASK_VEL_YAWRATE
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 from tests.unit.test_codec_wire import mutate, random_sample, samples
 from tests.lockstep.test_faults_target import config
 

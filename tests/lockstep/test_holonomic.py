@@ -1,7 +1,7 @@
 """Holonomic vehicles flown by their velocity, in lockstep with the bundled SITL (issue 24, item 4), and the start-up report.
 
 The multicopters (PX4, ArduPilot Copter) and the ArduSub-like ROV of ``rmpf-sim experiment
-smoothness`` (:func:`sim.experiment_smoothness.plant_config`), each with the default daemon.
+smoothness`` (:func:`sim.experiments.smoothness.plant_config`), each with the default daemon.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from sim.experiment_3d import true_error_m
-from sim.experiment_smoothness import ROV_INFEASIBLE_GAMMA_DOT_D_M_S, plant_config
-from sim.lockstep import World
+from sim.experiments.three_d import true_error_m
+from sim.experiments.smoothness import ROV_INFEASIBLE_GAMMA_DOT_D_M_S, plant_config
+from sim.worlds.lockstep import World
 
 DURATION_S = 240.0
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from pyais import encode_dict
 
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 from tests.lockstep.test_faults_target import config, rms, run_ticks
 
 MMSI = 244123456

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 from tests.lockstep.test_faults_target import TRACK_ERR_M, config, rms, run_ticks
 
 MAVLINK_TARGET = {"uri": "mavlink+udp://127.0.0.1:14600"}  # lockstep: the URI's kind matters, nothing is bound

@@ -1,6 +1,6 @@
 """3D on an ArduSub-like ROV (SITL ``ned3d``, ``ned_velocity``), docs/3d.md: flown by its velocity, nose where it goes.
 
-Scored against the *true* target by ``rmpf-sim experiment 3d`` (:mod:`sim.experiment_3d`): a
+Scored against the *true* target by ``rmpf-sim experiment 3d`` (:mod:`sim.experiments.three_d`): a
 helix and a tilted circle about a target moving at 0.4 m/s, a 0.14 m/s current, 600 s. The ROV
 is holonomic, so the default daemon flies it by its NED velocity (the fully actuated law);
 ``vehicle.holonomic.law: unicycle`` flies the law (8) on the upright frame, checked here too.
@@ -15,8 +15,8 @@ import pytest
 
 from rmpf_link.model.geometry import wrap_angle_rad
 from sim.cli import main as sim_main
-from sim.experiment_3d import PATHS, case_config, run_case
-from sim.lockstep import World
+from sim.experiments.three_d import PATHS, case_config, run_case
+from sim.worlds.lockstep import World
 
 
 @pytest.fixture(scope="module")

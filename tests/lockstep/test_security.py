@@ -18,7 +18,7 @@ from rmpf_link.codec.keys import key_from_passphrase
 from rmpf_link.codec.wire import TargetSample, decode_sample, encode_sample
 from rmpf_link.links.base import Receiver
 from rmpf_link.mavlink.signing import signing_timestamp
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 from sim.target import TargetSimulator, encoder_from_config
 from tests.lockstep.test_faults_target import TRACK_ERR_M, config, run_ticks, sent_texts, world
 

@@ -15,8 +15,8 @@ import pytest
 from rmpf_link.config import config_from_dict
 from rmpf_link.guidance.engine import DaemonEngine
 from rmpf_link.mavlink.setpoints import TYPE_MASK_POS_VEL_YAWRATE, TYPE_MASK_VEL_Z_YAWRATE
-from sim.experiment_3d import PATHS, case_config
-from sim.lockstep import World
+from sim.experiments.three_d import PATHS, case_config
+from sim.worlds.lockstep import World
 
 MULTICOPTER = {"plant": "multicopter", "initial_pos_ned_m": [100.0, -30.0, -10.0], "current_ned_m_s": [0.0, 0.0, 0.0]}
 SCORE_AFTER_S = 120.0

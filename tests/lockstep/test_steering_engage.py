@@ -13,7 +13,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from rmpf_link.config import Config, config_from_dict
 from rmpf_link.guidance.engine import DaemonEngine
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 
 ARM = mav.MAV_CMD_COMPONENT_ARM_DISARM
 

@@ -1,4 +1,4 @@
-"""A team in lockstep (sim/team_world.py, sim/experiment_team.py): coordination, a mixed IMC/MAVLink team, a dead link,
+"""A team in lockstep (sim/worlds/team.py, sim/experiments/team.py): coordination, a mixed IMC/MAVLink team, a dead link,
 a silent member, hostile messages (docs/team.md)."""
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from rmpf_link.codec import team_wire
 from rmpf_link.config.sim import ChannelConfig
 from rmpf_link.guidance.dune_engine import DuneEngine
 from rmpf_link.guidance.engine import DaemonEngine
-from sim import experiment_team as E
-from sim.lockstep import World
-from sim.team_world import TeamWorld
+from sim.experiments import team as E
+from sim.worlds.lockstep import World
+from sim.worlds.team import TeamWorld
 
 
 @pytest.mark.parametrize("members", [3, 5])

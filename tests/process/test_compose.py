@@ -30,7 +30,7 @@ from rmpf_link.config import config_from_dict, load_config
 from rmpf_link.cli.demo import DEMO_OVERRIDES
 from rmpf_link.links.router import check_locator
 from rmpf_link.codec.target_uri import parse_target_uri
-from sim.vehicle_main import parse_uri as parse_vehicle_uri
+from sim.mains.vehicle import parse_uri as parse_vehicle_uri
 from tests.helpers.procs import ROOT, Proc, free_port, wait_for
 
 COMPOSE = yaml.safe_load((ROOT / "docker-compose.yml").read_text())

@@ -14,7 +14,7 @@ from rmpf_link.links.factory import open_subscriber
 from rmpf_link.links.nmea import GPSD_WATCH, NmeaTcpServer, NmeaUdpSubscriber
 from rmpf_link.links.udp import UdpPublisher
 from rmpf_link.model.geodesy import GeoOrigin, ned_to_wgs84
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 from tests.lockstep.test_faults_target import TRACK_ERR_M, config, rms, run_ticks
 
 DEADLINE_S = 5.0

@@ -1,5 +1,5 @@
-"""The batched Monte Carlo gives the numbers of the scalar ``sim.scenario.run`` (short scenarios, a few seeds),
-and the planar kernel over numpy (``sim.batch.NUMPY_OPS``) gives, run by run, the scalar kernel's numbers."""
+"""The batched Monte Carlo gives the numbers of the scalar ``sim.worlds.scenario.run`` (short scenarios, a few seeds),
+and the planar kernel over numpy (``sim.experiments.batch.NUMPY_OPS``) gives, run by run, the scalar kernel's numbers."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ from rmpf_link.config import Config
 from rmpf_link.control.params import LawParams
 from rmpf_link.control.planar import SCALAR_OPS, FastState, path_evaluator, planar_law, planar_step
 from rmpf_link.model.paths import Circle, Ellipse, FixedPoint, Lemniscate, Line
-from sim import scenario
-from sim.batch import NUMPY_OPS, ieee_remainder_2pi, run_batch, run_vectorised, vectorisable, wrap
-from sim.scenario import Scenario
+from sim.worlds import scenario
+from sim.experiments.batch import NUMPY_OPS, ieee_remainder_2pi, run_batch, run_vectorised, vectorisable, wrap
+from sim.worlds.scenario import Scenario
 
 SHORT = Scenario(duration_s=100.0, settle_s=30.0)
 FIELDS = ("rms_error_m", "max_error_m", "chattering_v", "chattering_r")

@@ -11,7 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from sim import scenario
+from sim.worlds import scenario
 
 
 def test_the_paper_filter_is_not_smoothed_and_the_improved_one_is():

@@ -1,6 +1,6 @@
 """The daemon's numpy Kalman equations (Sec. IV-B) against filterpy's, the oracle, on the paper scenario.
 
-The paper scenario (Sec. IV-D, :mod:`sim.scenario`) is run with a recording estimator: every
+The paper scenario (Sec. IV-D, :mod:`sim.worlds.scenario`) is run with a recording estimator: every
 ``predict(t)`` and ``update(measurement)`` it makes, in order. The recorded sequence is replayed
 through both estimators twice, once as the daemon runs them (numpy) and once with filterpy's
 functional ``predict``/``update`` in place of the numpy functions; the estimates (pose, velocity,
@@ -16,7 +16,7 @@ import pytest
 from filterpy.kalman import predict as fp_predict
 from filterpy.kalman import update as fp_update
 
-import sim.scenario as scenario
+import sim.worlds.scenario as scenario
 from rmpf_link.estimation import TargetMeasurement, ct_ekf, make_estimator, paper_kf
 from rmpf_link.estimation.kalman import kf_predict, kf_update_leading, kf_update_leading_innovation, leading_h
 from rmpf_link.model.geometry import wrap_angle_rad

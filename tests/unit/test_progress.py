@@ -22,7 +22,7 @@ from rmpf_link.model import laws
 from rmpf_link.model.geometry import rot2
 from rmpf_link.model.paths import Circle
 from rmpf_link.model.poses import TargetState, VehiclePose
-from sim.experiment_smoothness import ROV_INFEASIBLE_GAMMA_DOT_D_M_S, plant_config
+from sim.experiments.smoothness import ROV_INFEASIBLE_GAMMA_DOT_D_M_S, plant_config
 
 
 @settings(max_examples=300, deadline=None)

@@ -4,7 +4,7 @@
 string: ``udpout:HOST:PORT`` sends to a ground station/companion listening with
 ``udpin:HOST:PORT`` (and hears its replies), ``udpin:HOST:PORT`` waits for a peer,
 ``tcpin:HOST:PORT`` serves one TCP client, ``tcp:HOST:PORT`` connects to one. Or
-``imc+udp://HOST:PORT?discovery=DPORT``: a DUNE LAUV (:mod:`sim.dune_main`), which forces
+``imc+udp://HOST:PORT?discovery=DPORT``: a DUNE LAUV (:mod:`sim.mains.dune`), which forces
 ``vehicle_sim.dialect: dune`` and plant ``lauv``. The simulated clock is ``time.monotonic()``:
 the plant steps on the grid t0 + k dt, so the loop does not drift. Prints ``READY mavlink=URI
 sysid=N`` (IMC: ``READY autopilot=URI imc_id=N system=NAME``) once it serves; exits 0 on
@@ -120,8 +120,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_imc(cfg: VehicleSimConfig, uri: ImcUri, truth_path: str | None) -> int:
-    """Serve a DUNE LAUV on ``uri``'s UDP transport and discovery port (:mod:`sim.dune_main`)."""
-    from sim.dune_main import ImcIo, bind_imc
+    """Serve a DUNE LAUV on ``uri``'s UDP transport and discovery port (:mod:`sim.mains.dune`)."""
+    from sim.mains.dune import ImcIo, bind_imc
 
     try:
         udp, discovery, discovery_port = bind_imc(uri)

@@ -8,8 +8,8 @@ from typing import Any
 from matplotlib.figure import Figure
 
 from rmpf_link.analysis.plotting import plot_error, plot_error_comparison, plot_trajectories
-from sim import scenario
-from sim.scenario import CONTROLLERS, ESTIMATORS, Scenario
+from sim.worlds import scenario
+from sim.worlds.scenario import CONTROLLERS, ESTIMATORS, Scenario
 
 LABELS = {"nominal": "nominal MPF (rho = 0)", "fosm": "RMPF-FOSM", "fosm_do": "RMPF-FOSM-DO"}
 

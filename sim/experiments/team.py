@@ -4,7 +4,7 @@ Per case (N = 3 and 5 members; team-link loss 0, 30 % and 60 %, bursty (Gilbert,
 5 messages); coordination on (``team.gain_1_s`` default) and off (gain 0)) the members start
 spread at random around the target (seeded, at least twice the minimum separation apart), each
 with its own current (0.05-0.2 m/s, random direction), and fly the demo's boat profile for
-``duration_s`` in lockstep (:class:`~sim.team_world.TeamWorld`) about the paper's loiter
+``duration_s`` in lockstep (:class:`~sim.worlds.team.TeamWorld`) about the paper's loiter
 (60 m circle) flown at 0.4 m/s.
 
 The case ``mixed_imc_mavlink`` is one team with two kinds of autopilot link, coordinated at
@@ -59,7 +59,7 @@ from rmpf_link.config.loader import load_yaml
 from rmpf_link.config.schema import PathConfig
 from rmpf_link.control.factory import path_from_config
 from rmpf_link.config.sim import ChannelConfig
-from sim.team_world import TeamWorld
+from sim.worlds.team import TeamWorld
 
 DURATION_S = 600.0
 SETTLE_S = 300.0

@@ -1,13 +1,13 @@
 """A team in lockstep: N vehicles, N daemon engines, one target, a lossy team channel (docs/team.md).
 
-Each member is a :class:`~sim.lockstep.World` (its own SITL vehicle and daemon engine, the same
+Each member is a :class:`~sim.worlds.lockstep.World` (its own SITL vehicle and daemon engine, the same
 target trajectory and samples: every member hears the same target publisher). The worlds are
 stepped together tick by tick; after each tick every member's team message (if one was due) is
 offered, at its slot's instant as the Zenoh team link sends it
 (:func:`~rmpf_link.guidance.team.publish_slot_s`), to a :class:`~sim.channel.Channel` per
 receiver (loss, bursts, delay, duplicates, reordering of the existing channel model) and handed
 to the receiving engine when it is due, before that engine's next tick. No sockets, no sleeps; reproducible by seed.
-A member's autopilot link may be MAVLink or IMC (a DUNE vehicle: :class:`~sim.lockstep.World` picks it from
+A member's autopilot link may be MAVLink or IMC (a DUNE vehicle: :class:`~sim.worlds.lockstep.World` picks it from
 ``autopilot_link.uri``); the team link is the same for both. The members' γ are compared, so every member
 must fly the same path at the same ``controller.gamma_dot_d_m_s`` with the same team section (but its
 index); the constructor checks this.
@@ -23,7 +23,7 @@ from rmpf_link.config import Config
 from rmpf_link.config.sim import ChannelConfig
 from rmpf_link.guidance.team import slot_wait_s
 from sim.channel import Channel, DeliveryQueue
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 
 
 @dataclass

@@ -2,16 +2,16 @@
 
 ``paper`` runs nominal MPF, RMPF-FOSM and RMPF-FOSM-DO, each with the paper's estimator and
 the improved one (the coordinated-turn EKF), over seeds 0..N-1, in the scenario of
-:mod:`sim.scenario`, and writes per configuration the mean RMS and maximum MPF error and the
+:mod:`sim.worlds.scenario`, and writes per configuration the mean RMS and maximum MPF error and the
 chattering of both commands (JSON) plus Fig. 9-like plots; ``--plant lauv`` flies it with DUNE's
-LSTS Light AUV instead of the paper's unicycle (:mod:`sim.scenario`). ``loss``, ``outage`` and
+LSTS Light AUV instead of the paper's unicycle (:mod:`sim.worlds.scenario`). ``loss``, ``outage`` and
 ``current`` sweep link loss, a minutes-long outage and the current speed; ``start-bearing``
-(:mod:`sim.start_bearing`) starts the default daemon from every bearing at two distances;
-``3d`` (:mod:`sim.experiment_3d`) flies an ROV on a helix and a tilted circle; ``team``
-(:mod:`sim.experiment_team`) a coordinated team of boats on one path; ``ais``
-(:mod:`sim.experiment_ais`) reports the paper's target as AIS, position-only vs velocity-fused;
-``smoothness`` (:mod:`sim.experiment_smoothness`) flies the default daemon on every SITL vehicle
-and scores what it sent (issue 24); ``faults`` (:mod:`sim.experiment_faults`) takes the default
+(:mod:`sim.experiments.start_bearing`) starts the default daemon from every bearing at two distances;
+``3d`` (:mod:`sim.experiments.three_d`) flies an ROV on a helix and a tilted circle; ``team``
+(:mod:`sim.experiments.team`) a coordinated team of boats on one path; ``ais``
+(:mod:`sim.experiments.ais`) reports the paper's target as AIS, position-only vs velocity-fused;
+``smoothness`` (:mod:`sim.experiments.smoothness`) flies the default daemon on every SITL vehicle
+and scores what it sent (issue 24); ``faults`` (:mod:`sim.experiments.faults`) takes the default
 boat through a GPS failsafe, a ground station's HOLD and a target blackout (issue 25).
 Runs are spread over the machine's cores (processes; each run is independent and seeded, so
 results do not depend on the worker count).
@@ -33,8 +33,14 @@ from typing import Any, Callable
 import numpy as np
 
 from rmpf_link.analysis.smoothness import mean_figures
-from sim import experiment_3d, experiment_ais, experiment_faults, experiment_smoothness, experiment_team, scenario, start_bearing
-from sim.scenario import CONTROLLERS, ESTIMATORS, LAUV_GAMMA_DOT_D_M_S, PLANTS, Plant, RunResult, Scenario
+from sim.experiments import three_d as experiment_3d
+from sim.experiments import ais as experiment_ais
+from sim.experiments import faults as experiment_faults
+from sim.experiments import smoothness as experiment_smoothness
+from sim.experiments import team as experiment_team
+from sim.worlds import scenario
+from sim.experiments import start_bearing
+from sim.worlds.scenario import CONTROLLERS, ESTIMATORS, LAUV_GAMMA_DOT_D_M_S, PLANTS, Plant, RunResult, Scenario
 
 IMPROVED = ESTIMATORS["improved"]
 
@@ -247,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
         Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
         print(f"wrote {args.json}")
     if args.out and args.name != "ais":  # ais: a table, no plots
-        from sim.experiment_plots import plot_experiment
+        from sim.experiments.plots import plot_experiment
 
         for p in plot_experiment(args.name, data, Path(args.out), duration):
             print(f"wrote {p}")

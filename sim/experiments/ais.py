@@ -1,6 +1,6 @@
 """``rmpf-sim experiment ais``: the paper scenario with the target reported as AIS, position-only vs velocity-fused.
 
-The scenario of :mod:`sim.scenario` (Sec. IV-D: the 60 m loiter at 1 m/s, the unicycle in a
+The scenario of :mod:`sim.worlds.scenario` (Sec. IV-D: the 60 m loiter at 1 m/s, the unicycle in a
 0.1 + 0.1 m/s current, RMPF-FOSM-DO, control at 10 Hz, 900 s scored after 300 s against the
 true target), with the target's reports made as AIS type 1 sentences by
 :class:`sim.ais_publisher.AisEncoder` and read back by the daemon's own decoder
@@ -46,7 +46,7 @@ from rmpf_link.model.paths import Circle
 from rmpf_link.model.poses import VehiclePose
 from sim.ais_publisher import AisEncoder, class_a_interval_s
 from sim.plants import PlanarState, planar_rk4
-from sim.scenario import Scenario, grid
+from sim.worlds.scenario import Scenario, grid
 from sim.target import MeasuredPose
 from sim.trajectories.base import TruthState
 from sim.trajectories.closed_form import ExactLoiter

@@ -2,7 +2,7 @@
 
 :func:`bind_imc` binds HOST:PORT (DUNE's UDP transport) and the first free of the URI's discovery
 ports on HOST (DUNE's discovery task: 30100-30104 by default, as DUNE binds the first free one;
-a test passes one free port). :class:`ImcIo` is the serve loop's link (``sim.vehicle_main.serve``):
+a test passes one free port). :class:`ImcIo` is the serve loop's link (``sim.mains.vehicle.serve``):
 datagrams from either socket are parsed (:class:`~rmpf_link.imc.codec.ImcCodec`; malformed ones
 counted as ``rx_bad_data``) and handed to the vehicle with the port they reached; every message
 the vehicle emits is packed with the UNIX time and sent, from the UDP transport's port, to every
@@ -55,7 +55,7 @@ def bind_imc(uri: ImcUri) -> tuple[socket.socket, socket.socket, int]:
 
 
 class ImcIo:
-    """DUNE's UDP transport and discovery port for :func:`sim.vehicle_main.serve` (see the module doc)."""
+    """DUNE's UDP transport and discovery port for :func:`sim.mains.vehicle.serve` (see the module doc)."""
 
     def __init__(self, vehicle: Vehicle, udp: socket.socket, discovery: socket.socket, service: tuple[str, int]) -> None:
         ap = vehicle.autopilot

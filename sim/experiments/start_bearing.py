@@ -2,7 +2,7 @@
 
 The default daemon logic (:class:`~rmpf_link.guidance.engine.DaemonEngine` with ``Config()``
 defaults, auto-engage on) flies the bundled SITL vehicle in lockstep
-(:class:`~sim.lockstep.World`, message objects, no codec) against the paper's loiter as ground
+(:class:`~sim.worlds.lockstep.World`, message objects, no codec) against the paper's loiter as ground
 truth (``target_sim.trajectory: loiter_exact``: a 60 m counter-clockwise circle about the origin
 at 1 m/s, starting at (60, 0) heading west; pose at 1 Hz with the default noise and seed). The
 vehicle (``boat``: the rudder boat, the SITL default, or ``unicycle``) starts at rest heading
@@ -11,7 +11,7 @@ at bearing b from the vehicle's nose (clockwise, NED): p_v(0) = p_t(0) - D (cos(
 sin(psi_v + b)). The default grid is both plants x b in 0, 15, ..., 345 deg x D in {30, 60} m.
 
 Each run is sampled once per control period: ||e_v|| = ||p_bar_v - p_d|| against the *true*
-target pose and the controller's gamma (:meth:`~sim.lockstep.World.true_mpf_error_m`),
+target pose and the controller's gamma (:meth:`~sim.worlds.lockstep.World.true_mpf_error_m`),
 undefined until the daemon first streams. Per start: the time to the first ||e_v|| < 1.5 m
 (``converge_s``), the largest ||e_v|| from then on (``max_error_after_m``) and the RMS of ||e_v||
 over t >= 120 s (``rms_after_120s_m``), and the smoothness figures of the commands it sent from
@@ -38,7 +38,7 @@ import numpy as np
 from rmpf_link.analysis.smoothness import series_figures
 from rmpf_link.config import Config
 from rmpf_link.safety.states import STREAMING_STATES
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 from sim.trajectories import trajectory_from_config
 
 PLANTS = ("boat", "unicycle")

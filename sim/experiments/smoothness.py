@@ -2,7 +2,7 @@
 
 Each plant is flown by the whole daemon (:class:`~rmpf_link.guidance.engine.DaemonEngine` with
 ``Config()`` defaults, auto-engage, its steering identified from the autopilot) in lockstep
-(:class:`~sim.lockstep.World`, message objects) for 600 s against the paper's target
+(:class:`~sim.worlds.lockstep.World`, message objects) for 600 s against the paper's target
 (``target_sim.trajectory: loiter_exact``: the 60 m loiter at 1 m/s, its pose at 1 Hz with the
 paper's noise, 0.1 m^2 and 1e-4 rad^2), in the default current (0.1 m/s N + 0.1 m/s E):
 
@@ -41,8 +41,8 @@ import numpy as np
 
 from rmpf_link.analysis.smoothness import EXPERIMENT_SKIP_S, FIGURES, SmoothnessMeter
 from rmpf_link.config import Config, config_from_dict, to_dict
-from sim.experiment_3d import PATHS, case_config, true_error_m
-from sim.lockstep import World
+from sim.experiments.three_d import PATHS, case_config, true_error_m
+from sim.worlds.lockstep import World
 
 DURATION_S = 600.0
 SCORE_FROM_S = EXPERIMENT_SKIP_S

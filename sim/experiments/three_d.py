@@ -34,7 +34,7 @@ from rmpf_link.control.step import StepOutput
 from rmpf_link.model import laws
 from rmpf_link.model.geometry import rot2, rot3_from_euler, rot_z, wrap_angle_rad
 from rmpf_link.model.poses import VehiclePose
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 
 DURATION_S = 600.0
 SETTLE_S = 200.0

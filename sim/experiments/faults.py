@@ -3,11 +3,11 @@
 Each case flies the whole default daemon (:class:`~rmpf_link.guidance.engine.DaemonEngine` with the
 default configuration, auto-engage, as ``rmpf-link run`` with no config) against the default SITL
 boat (ArduPilot Rover, the rudder boat, in the default current of 0.1 m/s N + 0.1 m/s E, 0.14 m/s)
-in lockstep (:class:`~sim.lockstep.World`, message objects) for ``DURATION_S`` (450 s), following
+in lockstep (:class:`~sim.worlds.lockstep.World`, message objects) for ``DURATION_S`` (450 s), following
 the paper's target (``target_sim.trajectory: loiter_exact``: the 60 m loiter at 1 m/s, its pose at
 1 Hz), with one fault at ``FAULT_AT_S`` (150 s):
 
-* ``gps_failsafe_resume``: the boat's GPS lost for 20 s (:meth:`~sim.lockstep.World.set_gps`, as
+* ``gps_failsafe_resume``: the boat's GPS lost for 20 s (:meth:`~sim.worlds.lockstep.World.set_gps`, as
   SIM_GPS1_ENABLE 0 then 1): ArduPilot's EKF failsafe switches it to HOLD, armed; with
   ``safety.resume_after_failsafe: true`` the daemon asks for GUIDED again once it has cleared;
 * ``gps_failsafe_default``: the same with the default configuration (resume off);
@@ -15,7 +15,7 @@ the paper's target (``target_sim.trajectory: loiter_exact``: the 60 m loiter at 
 * ``target_blackout_30s``: no target fix reaches the daemon from 150 to 180 s.
 
 Sampled every daemon tick from its first streaming tick against the *true* target
-(:meth:`~sim.lockstep.World.true_mpf_error_m`: the nose p_v + R_v eps against p_d of the target's
+(:meth:`~sim.worlds.lockstep.World.true_mpf_error_m`: the nose p_v + R_v eps against p_d of the target's
 true pose and the daemon's gamma): ``rms_last_120s_m`` over the last 120 s (330-450 s) and
 ``max_error_m`` over 150-300 s. ``resumed``: the vehicle left the guided mode after the fault began
 and the daemon streamed to it in the guided mode again; ``resumed_after_s`` counts from the
@@ -43,7 +43,7 @@ from rmpf_link.analysis.smoothness import EXPERIMENT_SKIP_S, SmoothnessMeter
 from rmpf_link.config import Config, config_from_dict
 from rmpf_link.safety.states import STREAMING_STATES, State
 from sim.autopilot.rover import ROVER_HOLD
-from sim.lockstep import World
+from sim.worlds.lockstep import World
 
 DURATION_S = 450.0
 FAULT_AT_S = 150.0

@@ -25,7 +25,7 @@ the wiretap and third-party injection need the bytes, so they need ``codec=True`
 
 With an ``imc+udp://`` ``autopilot_link.uri`` the vehicle is the SITL's DUNE LAUV
 (``vehicle_sim.dialect: dune``) and the engine a :class:`~rmpf_link.guidance.dune_engine.DuneEngine`;
-IMC is always packed and parsed (:class:`~sim.imc_wire.ImcWire`, with DUNE's node rules), and
+IMC is always packed and parsed (:class:`~sim.worlds.imc_wire.ImcWire`, with DUNE's node rules), and
 :meth:`World.operator_imc` is a Neptus-like console (a plan start, an Abort). The MAVLink-only
 faults (signing, wiretap, injection, ``deliver_to_daemon``, the ground-station commands) do not apply.
 """
@@ -50,7 +50,7 @@ from rmpf_link.links.mavlink_transport import LoopbackEnd
 from rmpf_link.model import laws
 from rmpf_link.model.geometry import rot2
 from sim.autopilot.dune import DuneAutopilot
-from sim.imc_wire import DAEMON_SERVICES, ImcWire
+from sim.worlds.imc_wire import DAEMON_SERVICES, ImcWire
 from sim.target import TargetSimulator, encoder_from_config
 from sim.vehicle import Vehicle
 

@@ -1,6 +1,6 @@
 """Monte Carlo of the paper scenario: many seeds at once, vectorised across runs and spread over cores.
 
-:func:`run_vectorised` steps N runs of :func:`sim.scenario.run` together, each operation a
+:func:`run_vectorised` steps N runs of :func:`sim.worlds.scenario.run` together, each operation a
 numpy call on arrays of N (one per run): the same target, the same measurement noise draws
 (per seed, in the same order), the paper's Kalman filter, the law and the plant's RK4 of
 :func:`sim.plants.planar_rk4`. The law is not a copy: it is the daemon's own kernel
@@ -14,7 +14,7 @@ the states are batched.
 
 Vectorised: the base paper scenario and its current / rho / start / lag variants with the
 ``paper`` estimator, any law. Anything else (link loss, outages, the CT-EKF, recorded series)
-runs the scalar :func:`sim.scenario.run` per seed. :func:`run_batch` picks the path and
+runs the scalar :func:`sim.worlds.scenario.run` per seed. :func:`run_batch` picks the path and
 splits the seeds over worker processes either way.
 """
 
@@ -34,12 +34,12 @@ from rmpf_link.control.planar import FastState, Ops, path_evaluator, planar_law,
 from rmpf_link.estimation.kalman import kf_update_leading
 from rmpf_link.estimation.paper_kf import PaperCVModel
 from rmpf_link.model.paths import Circle
-from sim import scenario
-from sim.scenario import RunResult, Scenario
+from sim.worlds import scenario
+from sim.worlds.scenario import RunResult, Scenario
 from sim.trajectories.closed_form import ExactLoiter
 
 TWO_PI = 2.0 * math.pi
-PATH_RADIUS_M = 20.0  # the scenario's path (sim.scenario: Circle(20.0))
+PATH_RADIUS_M = 20.0  # the scenario's path (sim.worlds.scenario: Circle(20.0))
 _UNIT_Z = tuple(np.eye(3))
 
 
@@ -124,7 +124,7 @@ def _rk4_unicycle(n, e, psi, v, r, vc, rc, dn: float, de: float, h: float, inv_t
 
 
 def run_vectorised(law: str, seeds: Sequence[int], sc: Scenario = Scenario()) -> list[RunResult]:
-    """``[sim.scenario.run(law, "paper", s, sc) for s in seeds]``, computed together (see the module doc)."""
+    """``[sim.worlds.scenario.run(law, "paper", s, sc) for s in seeds]``, computed together (see the module doc)."""
     if not vectorisable("paper", sc):
         raise ValueError("run_vectorised covers the paper estimator without loss, outage or recording")
     if sc.duration_s <= sc.settle_s:
@@ -224,7 +224,7 @@ def _chunk_job(job: tuple[str, str, tuple[int, ...], Scenario]) -> list[RunResul
 def run_batch(
     law: str, estimator: str, seeds: Sequence[int], sc: Scenario = Scenario(), workers: int | None = None
 ) -> list[RunResult]:
-    """Results of ``sim.scenario.run(law, estimator, s, sc)`` for every seed, in order, over ``workers`` processes."""
+    """Results of ``sim.worlds.scenario.run(law, estimator, s, sc)`` for every seed, in order, over ``workers`` processes."""
     seeds = tuple(int(s) for s in seeds)
     workers = max(1, min(workers or os.cpu_count() or 1, len(seeds)))
     chunks = [seeds[i::workers] for i in range(workers)]

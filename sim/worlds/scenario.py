@@ -238,7 +238,7 @@ def run(law: str, estimator: str, seed: int, sc: Scenario = Scenario()) -> RunRe
         n_, e_, psi, v, r = x
         for _ in range(sub):
             n_, e_, psi, v, r = planar_rk4(n_, e_, psi, v, r, vc, rc, dn, de, 0.0, h, inv_tv, inv_tr, inv_v_full, a_max)
-        # math.remainder, not wrap_angle_rad: it is exact, and sim/batch.py's ieee_remainder_2pi
+        # math.remainder, not wrap_angle_rad: it is exact, and sim/experiments/batch.py's ieee_remainder_2pi
         # reproduces it bit for bit (the batched Monte Carlo equals this scalar run)
         x = PlanarState(n_, e_, math.remainder(psi, 2 * math.pi), v, r)
 
