@@ -37,7 +37,8 @@ from rmpf_link.model.poses import TargetState, VehiclePose
 from rmpf_link.estimation import make_estimator  # noqa: E402
 from rmpf_link.estimation.smoothing import Blend, CorrectionBlender  # noqa: E402
 from rmpf_link.estimation.types import Kinematics, TargetMeasurement  # noqa: E402
-from rmpf_link.control.planar import FastPlanarController, FastState, path_evaluator, planar_law, planar_step  # noqa: E402
+from rmpf_link.control.planar import FastPlanarController, FastState, planar_law, planar_step  # noqa: E402
+from rmpf_link.control.planar_ops import path_evaluator  # noqa: E402
 from rmpf_link.model.geometry import rot2, rot3_from_euler  # noqa: E402
 from rmpf_link.model.paths import Circle, Helix  # noqa: E402
 

@@ -28,7 +28,7 @@ from typing import Any
 from rmpf_link.config import Config
 from rmpf_link.control import steering as steering_id
 from rmpf_link.guidance.engine_base import EngineBase, Severity, TickOutput
-from rmpf_link.guidance.tick import TickResult, VehicleStatus
+from rmpf_link.guidance.tick_io import TickResult, VehicleStatus
 from rmpf_link.imc.dune_client import DuneClient
 from rmpf_link.imc.messages import ImcMessage
 from rmpf_link.imc.spec import LBET_CRITICAL, LBET_ERROR, LBET_INFO, LBET_WARNING, VS_SERVICE

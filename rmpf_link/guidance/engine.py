@@ -51,7 +51,7 @@ from rmpf_link.config import Config
 from rmpf_link.control import frame3d
 from rmpf_link.control import steering as steering_id
 from rmpf_link.guidance.engine_base import EngineBase, Severity, TickOutput
-from rmpf_link.guidance.tick import TickResult, VehicleStatus
+from rmpf_link.guidance.tick_io import TickResult, VehicleStatus
 from rmpf_link.mavlink.autopilot_client import (
     SEVERITY_CRITICAL,
     SEVERITY_INFO,

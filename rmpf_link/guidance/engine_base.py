@@ -37,7 +37,8 @@ from rmpf_link.config import Config
 from rmpf_link.control.frame3d import HeadingCommand
 from rmpf_link.guidance.intake import TargetDatum, Verdict
 from rmpf_link.guidance.record import tick_record
-from rmpf_link.guidance.tick import Guidance, TickResult, VehicleStatus
+from rmpf_link.guidance.tick import Guidance
+from rmpf_link.guidance.tick_io import TickResult, VehicleStatus
 from rmpf_link.mavlink.target_messages import SenderClockAnchor, sample_from_mavlink
 from rmpf_link.safety.states import State
 

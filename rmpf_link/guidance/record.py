@@ -15,7 +15,7 @@ import numpy as np
 
 from rmpf_link.control.coordination import Coordination
 from rmpf_link.control.frame3d import HeadingCommand, frame_angles
-from rmpf_link.guidance.tick import TickResult, VehicleStatus
+from rmpf_link.guidance.tick_io import TickResult, VehicleStatus
 
 
 def tick_record(

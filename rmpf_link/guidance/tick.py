@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -25,7 +24,7 @@ from rmpf_link.control import actuation, approach, frame3d, holonomic, progress
 from rmpf_link.control.actuation import ActuationParams, SteeringClass
 from rmpf_link.control import separation
 from rmpf_link.control.coordination import steerage_rate_m_s
-from rmpf_link.control.separation import Obstacle, SeparationParams
+from rmpf_link.control.separation import SeparationParams
 from rmpf_link.control.factory import make_controller, path_from_config
 from rmpf_link.control.protocol import Controller
 from rmpf_link.control.shaping import shape, shaping_params
@@ -34,7 +33,9 @@ from rmpf_link.estimation import make_estimator
 from rmpf_link.estimation.coasting import CoastTally
 from rmpf_link.estimation.types import TargetEstimate
 from rmpf_link.guidance.intake import IntakeParams, TargetIntake, Verdict
+from rmpf_link.guidance.separation import TeamSeparation
 from rmpf_link.guidance.team import TeamMember, target_frame_position_m
+from rmpf_link.guidance.tick_io import TickResult, VehicleStatus
 from rmpf_link.model.geometry import Array
 from rmpf_link.model.laws import feedforward
 from rmpf_link.model.paths import nearest_gamma
@@ -50,43 +51,6 @@ from rmpf_link.safety.envelope import (
 from rmpf_link.safety.states import STREAMING_STATES, Inputs, State, Transition, next_state
 
 RMS_WINDOW_S = 60.0
-
-MOTION_FILTER_S = 0.2  # the vehicle's velocity and yaw rate for the separation (T-9), low-passed over this
-
-@dataclass(frozen=True)
-class VehicleStatus:
-    """What the autopilot link knows at a tick."""
-
-    heartbeat_age_s: float
-    armed: bool
-    guided: bool
-    pose: VehiclePose | None  # what the law uses: position, and the body frame (3D: the upright frame)
-    pose_age_s: float
-    heading_rad: float | None = None  # the vehicle's own heading (ATTITUDE yaw), None before any ATTITUDE
-    engaging: bool = False  # the link is handing the vehicle over (IMC: loops enabled, EXTERNAL not yet reported)
-
-
-@dataclass(frozen=True)
-class TickResult:
-    """What one tick decided: the state, what to stream (if anything) and why, for the loop and the log.
-
-    ``command`` is None whenever nothing may be streamed (a state outside ``STREAMING_STATES``,
-    or no vehicle pose); ``step`` (the law's output: gamma, e_v, u_raw, u_sat)
-    is None then too. ``estimate`` is the target estimate the tick used, whatever the state.
-    A holonomic vehicle flown by its velocity (``fully_actuated``) has u = [v_N, v_E(, v_D), r]:
-    the NED velocity and the heading rate of ``heading``.
-    """
-
-    state: State
-    transition: Transition | None
-    command: Array | None  # the command the vehicle is made to follow (after saturation, envelope, ramp, shaping): drives the observers
-    step: StepOutput | None
-    estimate: TargetEstimate
-    override: str | None  # why the law's command was replaced (stand-off), else None
-    setpoint: Array | None = None  # what goes into the setpoint: ``command`` with the yaw rate scheduled (rudder)
-    actuation: str | None = None  # planar: the actuation rule used (actuation.MODE_*)
-    team_pos_m: tuple[float, ...] | None = None  # in a team: the vehicle in the target frame, as team messages carry it
-    heading: frame3d.HeadingCommand | None = None  # fully actuated: the heading command sent with the velocity
 
 
 class Guidance:
@@ -133,9 +97,7 @@ class Guidance:
         self.actuation_params = self._actuation_params("rudder" if cfg.vehicle.steering == "auto" else cfg.vehicle.steering)
         self.shaping = shaping_params(v.shaping, self.actuation_params.steering)
         self._set_law()
-        self._separation: tuple[tuple[ActuationParams, bool], SeparationParams] | None = None
-        self._pose_prev: tuple[float, Array, float] | None = None  # (t, position, heading) of the last streamed tick
-        self._moving: tuple[Array, float] = (np.zeros(2), 0.0)  # its velocity through the water and yaw rate (_motion)
+        self._separation = TeamSeparation(cfg.team, cfg.path.direction)
         self._last_sent: Array | None = None  # the last setpoint sent (shaping), None after a tick that sent nothing
         self._e_bar_m = math.inf  # e_bar of (P-2): ||e_v|| low-passed, inf until the first streamed tick
         self._last_tick: float | None = None
@@ -300,8 +262,14 @@ class Guidance:
         self.last_error_m = step.e_norm_m
         self._errors.append((now_s, step.e_norm_m))
         if self.team is not None and self.separation.min_separation_m > 0.0:  # (T-9): after everything else, on what is sent
-            setpoint, command, separated = self._separate(now_s, vehicle, target, step, setpoint, command)
-            override = override or separated
+            separated = self._separation.separate(
+                now_s, self.team, self.separation, self.n, vehicle.pose.pos_ned_m, self._heading_rad(vehicle), target,
+                step.d_v_hat_ned_m_s, setpoint, command,
+            )  # fmt: skip
+            if separated is not None:
+                setpoint, command = separated
+                self._last_sent = setpoint  # the shaping goes on from what was sent
+                override = override or "separation"
         while self._errors and self._errors[0][0] < now_s - RMS_WINDOW_S:
             self._errors.popleft()
         self._measure(now_s, law_dt, setpoint, step, nominal)
@@ -379,94 +347,11 @@ class Guidance:
     @property
     def separation(self) -> SeparationParams:
         """This member's escape circle and barrier (:mod:`rmpf_link.control.separation`) for its vehicle's steering and law."""
-        p, team = self.actuation_params, self.cfg.team
-        key = (p, self.fully_actuated)
-        if self._separation is None or self._separation[0] != key:
-            params = SeparationParams(
-                p, separation.escape_side(self.cfg.path.direction), separation.escape_radius_m(p, self.fully_actuated),
-                team.min_separation_m, team.separation_margin_m, team.separation_lag_s, self.fully_actuated,
-            )  # fmt: skip
-            self._separation = (key, params)
-        return self._separation[1]
+        return self._separation.params(self.actuation_params, self.fully_actuated)
 
     def _heading_rad(self, vehicle: VehicleStatus) -> float:
         assert vehicle.pose is not None
         return vehicle.heading_rad if vehicle.heading_rad is not None else vehicle.pose.heading_rad
-
-    def _motion(self, now_s: float, pos_ned_m: Array, heading_rad: float, d_hat_ned_m_s: Array) -> tuple[Array, float]:
-        """The vehicle's velocity through the water (horizontal) and yaw rate now, from its last poses
-        (low-passed over ``MOTION_FILTER_S``); zero until two poses are known."""
-        prev = self._pose_prev
-        self._pose_prev = (now_s, np.array(pos_ned_m[:2], dtype=float), heading_rad)
-        if prev is None or now_s <= prev[0]:
-            return self._moving
-        dt = now_s - prev[0]
-        vel = (self._pose_prev[1] - prev[1]) / dt - np.asarray(d_hat_ned_m_s[:2], dtype=float)
-        turn = math.remainder(heading_rad - prev[2], 2.0 * math.pi) / dt
-        f = 1.0 - math.exp(-dt / MOTION_FILTER_S)
-        self._moving = (self._moving[0] + f * (vel - self._moving[0]), self._moving[1] + f * (turn - self._moving[1]))
-        return self._moving
-
-    def _separate(
-        self, now_s: float, vehicle: VehicleStatus, target: TargetState, step: StepOutput, setpoint: Array, command: Array
-    ) -> tuple[Array, Array, str | None]:
-        """(T-11) of :mod:`rmpf_link.control.separation` on the command about to be sent, against every fresh neighbour's
-        escape circle; returns the setpoint, the command the vehicle is made to follow, and "separation" when it acted.
-
-        The law (8) in the plane: on (v, w), the setpoint's yaw rate rescheduled (rule 3); the fully actuated
-        law: on its horizontal velocity. The 3D law (8) is left to the yield (T-4) (docs/team.md).
-        """
-        assert self.team is not None and vehicle.pose is not None
-        p = self.separation
-        psi = self._heading_rad(vehicle)
-        d_hat = step.d_v_hat_ned_m_s
-        vel, turn = self._motion(now_s, vehicle.pose.pos_ned_m, psi, d_hat)
-        if self.n == 3 and not self.fully_actuated:
-            return setpoint, command, None
-        obstacles = self._obstacles(now_s, target, p, vehicle.pose.pos_ned_m[:2] + separation.offset_ned_m(p.side, p.radius_m, psi))
-        if self.fully_actuated:
-            f = separation.filter_velocity(p, vehicle.pose.pos_ned_m, command[: self.n], vel, d_hat, obstacles)
-            out = command.copy()
-            out[: self.n] = f.command
-            new_setpoint = new_command = out
-        else:
-            speed = float(vel @ np.array([math.cos(psi), math.sin(psi)]))
-            f = separation.filter_planar(p, vehicle.pose.pos_ned_m, psi, (speed, turn), command, d_hat, obstacles)
-            new_setpoint = new_command = f.command
-            if self.actuation_params.needs_way_on:  # rule 3: the yaw-rate setpoint for the achieved rate
-                new_setpoint = np.array([new_command[0], actuation.yaw_rate_setpoint(self.actuation_params, *map(float, new_command))])
-        st = self.team.stats
-        st.least_barrier_m = min(st.least_barrier_m, f.least_barrier_m)
-        if not f.acted:
-            return setpoint, command, None
-        st.separation_filter_ticks += 1
-        self._last_sent = new_setpoint  # the shaping goes on from what was sent
-        return new_setpoint, new_command, "separation"
-
-    def _obstacles(self, now_s: float, target: TargetState, p: SeparationParams, own_centre_m: Array) -> list[Obstacle]:
-        """Every fresh neighbour's braked escape circle (T-9) in NED, from its report in the target frame advanced to
-        now: x = p_t + R_t x_t and x' = v_t + R_t (S(w_t) x_t + x_t') for a point, R_t (S(w_t) x_t + x_t') for the offset;
-        the margin m_j of (T-10) for the report's age (docs/team.md, "Separation")."""
-        assert self.team is not None
-        rot = target.rot[:2, :2]
-        w_t = float(np.asarray(target.omega_rad_s).reshape(-1)[-1])  # the target's yaw rate (level: about the vertical)
-        due_s = self.team.report_due_s(now_s)
-        out = []
-        for nc in self.team.centres(now_s):
-            c, q = np.array(nc.centre_m), np.array(nc.offset_m)
-            centre = target.pos_ned_m[:2] + rot @ c
-            vel = target.vel_ned_m_s[:2] + rot @ (w_t * np.array([-c[1], c[0]]) + np.array(nc.vel_m_s))
-            offset = rot @ q
-            rate = rot @ (w_t * np.array([-q[1], q[0]]) + np.array(nc.offset_rate_m_s))
-            rho2 = float(offset @ offset)
-            turn = float(offset[0] * rate[1] - offset[1] * rate[0]) / rho2 if rho2 > 0.0 else 0.0  # q' = w x q
-            if nc.age_s > due_s:  # a report should have followed: it may have stopped since, in its escape
-                centre, vel = separation.stale_centre(own_centre_m, centre - vel * (nc.age_s - due_s), centre, vel)
-                turn = p.escape_rate_rad_s
-            braked_centre, braked_offset = separation.braked(p.lag_s, centre, vel, offset, turn, p.escape_rate_rad_s)
-            margin = 2.0 * self.cfg.team.event_threshold_m + 0.5 * separation.REPORT_ACCEL_M_S2 * nc.age_s**2
-            out.append(Obstacle(braked_centre, braked_offset, margin, centre, offset))
-        return out
 
     def _yield_floor_m_s(self, target: TargetState) -> float:
         """(T-4'), docs/team.md: the least rate the team may leave a vehicle that needs way on; -inf for one that can stop."""
@@ -501,7 +386,7 @@ class Guidance:
                 gamma0 = nearest_gamma(self.path, t.rot.T @ (nose - t.pos_ned_m))
         self.controller.reset(gamma0)
         self._engaged_at = now_s
-        self._pose_prev, self._moving = None, (np.zeros(2), 0.0)
+        self._separation.restart()
 
     def _rate_rule(self, now_s: float) -> approach.RateRule | None:
         """(J-1) for the underactuated law under steady progress (None: ``progress: paper``, the law as written).

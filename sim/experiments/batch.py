@@ -30,7 +30,8 @@ import numpy as np
 
 from rmpf_link.config import Config, EstimatorConfig
 from rmpf_link.control.params import LawParams
-from rmpf_link.control.planar import FastState, Ops, path_evaluator, planar_law, planar_step
+from rmpf_link.control.planar import FastState, planar_law, planar_step
+from rmpf_link.control.planar_ops import Ops, path_evaluator
 from rmpf_link.estimation.kalman import kf_update_leading
 from rmpf_link.estimation.paper_kf import PaperCVModel
 from rmpf_link.model.paths import Circle
@@ -67,7 +68,7 @@ def _law_params(law: str, sc: Scenario) -> LawParams:
 
 
 def _saturate(a: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """``planar._saturate`` elementwise: NaN counts as 0, then ``minimum(maximum(a, lo), hi)``."""
+    """``planar_ops._saturate`` elementwise: NaN counts as 0, then ``minimum(maximum(a, lo), hi)``."""
     return np.minimum(np.maximum(np.nan_to_num(a, nan=0.0, posinf=np.inf, neginf=-np.inf), lo), hi)
 
 
@@ -81,7 +82,7 @@ NUMPY_OPS = Ops(
     cos=np.cos, sin=np.sin, atan2=np.arctan2, tanh=np.tanh, sqrt=np.sqrt, minimum=np.minimum, maximum=np.maximum,
     remainder=_remainder, wrap=wrap, saturate=_saturate,
 )  # fmt: skip
-"""The kernel's operations elementwise (:class:`rmpf_link.control.planar.Ops`): one array entry per run."""
+"""The kernel's operations elementwise (:class:`rmpf_link.control.planar_ops.Ops`): one array entry per run."""
 
 
 class _BatchLaw:

@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rmpf_link.control.approach import RateRule, feasible_rate, join_cost_m, join_gamma, least_violation_rate
-from rmpf_link.control.planar import FastState, path_evaluator, planar_law, planar_step, to_step_output
+from rmpf_link.control.planar import FastState, planar_law, planar_step, to_step_output
+from rmpf_link.control.planar_ops import path_evaluator
 from rmpf_link.control.step import initial_state, mpf_step
 from rmpf_link.model.geometry import rot2
 from rmpf_link.model.paths import Circle, Line, nearest_gamma

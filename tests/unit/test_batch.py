@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 
 from rmpf_link.config import Config
 from rmpf_link.control.params import LawParams
-from rmpf_link.control.planar import SCALAR_OPS, FastState, path_evaluator, planar_law, planar_step
+from rmpf_link.control.planar import FastState, planar_law, planar_step
+from rmpf_link.control.planar_ops import SCALAR_OPS, path_evaluator
 from rmpf_link.model.paths import Circle, Ellipse, FixedPoint, Lemniscate, Line
 from sim.worlds import scenario
 from sim.experiments.batch import NUMPY_OPS, ieee_remainder_2pi, run_batch, run_vectorised, vectorisable, wrap

@@ -14,7 +14,8 @@ from rmpf_link.config import Config
 from rmpf_link.control.params import LawParams
 from rmpf_link.control.step import MPFController, StepOutput, mpf_step
 from rmpf_link.model.poses import TargetState, VehiclePose
-from rmpf_link.control.planar import FastPlanarController, FastState, path_evaluator, planar_law, planar_step
+from rmpf_link.control.planar import FastPlanarController, FastState, planar_law, planar_step
+from rmpf_link.control.planar_ops import path_evaluator
 from rmpf_link.model.geometry import rot2
 from rmpf_link.model.paths import Circle, Ellipse, FixedPoint, Lemniscate, Line
 
