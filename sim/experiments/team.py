@@ -70,7 +70,7 @@ TEAM_NAME = "escort"
 TARGET_SPEED_M_S = 0.4  # an escorted vessel at under 1 knot (docs/team.md: why not the paper's 1 m/s)
 PAPER_TARGET_SPEED_M_S = 1.0  # the paper's loiter (Sec. IV-D)
 PACKED_PHASE_JITTER_RAD = 0.05  # packed start: each member this far off its even place, alternately ahead and behind (the bench's)
-LAUV_PROFILE = Path(__file__).resolve().parents[1] / "config" / "lauv.yaml"  # the LAUV's limits and its SITL: the one copy
+LAUV_PROFILE = Path(__file__).resolve().parents[2] / "config" / "lauv.yaml"  # the LAUV's limits and its SITL: the one copy
 
 Link = Literal["mavlink", "imc"]
 
