@@ -104,7 +104,7 @@ def test_project_is_the_nearest_point_of_the_polygon(rows, wanted, weights):
     x0, w = np.array(wanted), np.array(weights)
     out = S.project(x0, w, g, rhs)
     grid = np.stack(np.meshgrid(np.linspace(-5, 5, 81), np.linspace(-5, 5, 81)), -1).reshape(-1, 2)
-    ok = np.all(grid @ g.T <= rhs + 1e-9, axis=1)
+    ok = np.all(grid @ g.T <= rhs + 1e-9 * np.linalg.norm(g, axis=1), axis=1)  # the slack in metres, for any row's scale
     if out is None:
         assert not ok.any()
         return
