@@ -8,7 +8,7 @@
 * ``team-publish --connect LOCATOR --index I --rate HZ --slot-hz S``: Zenoh client publishing
   80-byte payloads on ``bench/team/I`` at a mean of HZ a second, at random times (``--slot-hz 0``)
   or, as team members do, at the instants of the grid of UNIX time of S slots a second (each slot
-  taken with probability HZ / S) (:func:`~rmpf_link.guidance.team.slot_wait_s`);
+  taken with probability HZ / S) (:func:`~rmpf_link.guidance.team_schedule.slot_wait_s`);
 * ``team-listen --connect LOCATOR [--handler ring|callback]``: Zenoh client subscribed to
   ``bench/team/*`` that does nothing with what it gets, the process whose CPU ``bench.team_slots``
   reads: ``ring`` (the daemon's) takes the samples from a ``RingChannel`` of
@@ -31,7 +31,7 @@ import time
 import zenoh
 
 from rmpf_link.codec.wire import TargetSample, encode_sample
-from rmpf_link.guidance.team import slot_wait_s
+from rmpf_link.guidance.team_schedule import slot_wait_s
 from rmpf_link.links import zenoh_config
 from rmpf_link.links.base import DEFAULT_KEY_EXPR
 from rmpf_link.links.team import RECEIVE_CAPACITY

@@ -5,7 +5,8 @@ target intake is: :meth:`TeamMember.on_bytes` for every team message that arrive
 Zenoh team link, or the lockstep world's lossy channel), :meth:`TeamMember.coordinate` once a
 tick (the law's nominal gamma_dot, :mod:`rmpf_link.control.coordination`) and
 :meth:`TeamMember.outgoing` once a tick (this member's message when its neighbours need one:
-event-triggered, with a heartbeat that shortens with the loss measured on the team link).
+event-triggered, with a heartbeat that shortens with the loss measured on the team link:
+:mod:`rmpf_link.guidance.team_schedule`).
 
 Clocks (docs/team.md, "Time"): members' clocks are synchronised (NTP/chrony or GPS time, as
 the target link assumes for our wire format). Each message carries its sender's UNIX time;
@@ -31,17 +32,15 @@ import numpy as np
 from rmpf_link.codec import team_wire
 from rmpf_link.codec.team_wire import TeamMessage
 from rmpf_link.codec.wire import BadTag, DecodeError
-from rmpf_link.config.schema import PathConfig
+from rmpf_link.config.law import PathConfig
 from rmpf_link.config.team import TeamConfig
 from rmpf_link.control.coordination import Coordination, Neighbour, coordinate, horizontal_distance_m, neighbours_of, wrap
 from rmpf_link.control.factory import path_from_config
+from rmpf_link.guidance.team_schedule import LOSS_WINDOW_S, LossMeter, heartbeat_interval_s, publish_slot
 from rmpf_link.model.poses import TargetState
 
 PUBLISH_SLACK_S = 1e-3  # a tick this close to the heartbeat's time publishes (ticks jitter by microseconds)
-SLOT_TOLERANCE = 1e-4  # of a slot (20 us at 5 Hz): a time this close after a slot's instant leaves in that slot
 RATE_FILTER_S = 1.0  # the time constant of the gamma_dot a member sends (its neighbours' predictor)
-LOSS_WINDOW_S = 10.0  # the time constant of the team-link loss a member measures (seq gaps)
-MISS_PROBABILITY = 1e-4  # the heartbeat keeps P(a loss burst outlasts neighbour_timeout_s), per message, below this
 REJECTION_REASONS = (
     "malformed", "bad_tag", "other_team_size", "self", "not_a_neighbour", "duplicate", "out_of_order", "stale", "future",
 )  # fmt: skip
@@ -126,84 +125,6 @@ def target_frame_position_m(pos_ned_m: Sequence[float], target: TargetState) -> 
     return tuple(float(x) for x in rel)
 
 
-class _LossMeter:
-    """Team-link losses from seq gaps, exponentially weighted over ``window_s``: messages received,
-    lost, and loss bursts (a gap of g > 1 is one burst of g - 1 lost messages)."""
-
-    def __init__(self, window_s: float) -> None:
-        self.window_s = window_s
-        self.got = self.lost = self.bursts = 0.0
-        self._t_s: float | None = None
-
-    def _decay(self, now_s: float) -> None:
-        if self._t_s is not None and now_s > self._t_s:
-            f = math.exp(-(now_s - self._t_s) / self.window_s)
-            self.got *= f
-            self.lost *= f
-            self.bursts *= f
-        self._t_s = now_s if self._t_s is None else max(self._t_s, now_s)
-
-    def add(self, now_s: float, lost: int) -> None:
-        """One message received after ``lost`` missing ones from the same sender."""
-        self._decay(now_s)
-        self.got += 1.0
-        if lost > 0:
-            self.lost += lost
-            self.bursts += 1.0
-
-    def fraction(self, now_s: float) -> float:
-        """The fraction of messages lost."""
-        self._decay(now_s)
-        total = self.got + self.lost
-        return self.lost / total if total > 0.0 else 0.0
-
-    def at(self, now_s: float) -> tuple[float, float]:
-        """(s, q): the fraction of messages that start a loss burst, the chance a lost one is followed by another."""
-        self._decay(now_s)
-        total = self.got + self.lost
-        if total <= 0.0 or self.lost <= 0.0:
-            return 0.0, 0.0
-        return self.bursts / total, 1.0 - self.bursts / self.lost
-
-
-def heartbeat_interval_s(cfg: TeamConfig, burst_start: float, burst_continue: float) -> float:
-    """The longest gap between this member's messages on the team link measured (docs/team.md, "When a member publishes").
-
-    A neighbour times this member out when a loss burst outlasts ``neighbour_timeout_s`` = T,
-    i.e. spans T / h messages: with s the fraction of messages that start a burst and q the
-    chance that a lost message is followed by another (q = 1 - 1 / mean burst length),
-    s q^(T/h - 1) <= ``MISS_PROBABILITY`` gives h <= T / (1 + ln(s / MISS_PROBABILITY) / ln(1 / q)),
-    clamped to [1 / ``publish_rate_hz``, ``heartbeat_s``]: a clean link gets the heartbeat, a
-    lossy one up to the full rate.
-    """
-    lo, hi = 1.0 / cfg.publish_rate_hz, cfg.heartbeat_s
-    if burst_start <= MISS_PROBABILITY:
-        return hi
-    q = min(max(burst_continue, 1e-9), 1.0 - 1e-9)
-    h = cfg.neighbour_timeout_s / (1.0 + math.log(burst_start / MISS_PROBABILITY) / math.log(1.0 / q))
-    return max(lo, min(hi, h))
-
-
-def publish_slot(t_unix_s: float, publish_rate_hz: float) -> int:
-    """The slot a message made at ``t_unix_s`` leaves in (docs/team.md, "When a member publishes"):
-    k, with k / ``publish_rate_hz`` the first instant of that grid of UNIX time at or after it.
-
-    Every member sends on the same grid of its (synchronised) clock, so the team's messages
-    reach each member together, in one wake-up of its receiving side rather than one each.
-    """
-    return math.ceil(t_unix_s * publish_rate_hz - SLOT_TOLERANCE)
-
-
-def publish_slot_s(t_unix_s: float, publish_rate_hz: float) -> float:
-    """The UNIX time of :func:`publish_slot`: when the link sends a message made at ``t_unix_s``."""
-    return publish_slot(t_unix_s, publish_rate_hz) / publish_rate_hz
-
-
-def slot_wait_s(t_unix_s: float, publish_rate_hz: float) -> float:
-    """How long a message made at ``t_unix_s`` waits for its slot's instant: in [0, 1 / ``publish_rate_hz``]."""
-    return min(max(0.0, publish_slot_s(t_unix_s, publish_rate_hz) - t_unix_s), 1.0 / publish_rate_hz)
-
-
 class TeamMember:
     """This daemon's side of the team (module docstring): pure, times passed in."""
 
@@ -222,7 +143,7 @@ class TeamMember:
         self._sent: tuple[float, float, float] | None = None  # the last message's (time, gamma, rate)
         self._rate = 0.0
         self._rate_t_s: float | None = None
-        self._loss = _LossMeter(LOSS_WINDOW_S)
+        self._loss = LossMeter(LOSS_WINDOW_S)
         self.last: Coordination | None = None
         self._offset = (0.0, 0.0)  # this vehicle's escape offset c - p (target frame), as the wire carries it
         self._sent_escape: tuple[float, tuple[float, float], tuple[float, float]] | None = None  # last message's (t_unix, c, q)

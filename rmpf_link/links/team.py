@@ -15,7 +15,7 @@ world (``sim/worlds/team.py``) hands them to each engine through a simulated los
 
 Messages are published with congestion control DROP and ``express`` (a team report is
 perishable: the next one replaces it), each at the instant of its slot on the team's grid of
-UNIX time (:func:`~rmpf_link.guidance.team.publish_slot_s`, every 1 / ``team.publish_rate_hz``):
+UNIX time (:func:`~rmpf_link.guidance.team_schedule.publish_slot_s`, every 1 / ``team.publish_rate_hz``):
 a sender thread holds it until then, so the members' messages travel together and each member
 can receive them in one wake-up of Zenoh's receiving side instead of one each (docs/team.md,
 "Cost"). With ``topology: all`` a member
@@ -40,7 +40,7 @@ from typing import Any
 from rmpf_link.codec.target_uri import parse_target_uri
 from rmpf_link.config.team import TeamConfig
 from rmpf_link.control.coordination import neighbours_of
-from rmpf_link.guidance.team import slot_wait_s
+from rmpf_link.guidance.team_schedule import slot_wait_s
 from rmpf_link.links.base import Clock, LinkOpenError
 
 QUEUE_MESSAGES = 8  # messages waiting for their slot (one a slot in use); beyond: dropped, counted

@@ -4,7 +4,7 @@ Each member is a :class:`~sim.worlds.lockstep.World` (its own SITL vehicle and d
 target trajectory and samples: every member hears the same target publisher). The worlds are
 stepped together tick by tick; after each tick every member's team message (if one was due) is
 offered, at its slot's instant as the Zenoh team link sends it
-(:func:`~rmpf_link.guidance.team.publish_slot_s`), to a :class:`~sim.channel.Channel` per
+(:func:`~rmpf_link.guidance.team_schedule.publish_slot_s`), to a :class:`~sim.channel.Channel` per
 receiver (loss, bursts, delay, duplicates, reordering of the existing channel model) and handed
 to the receiving engine when it is due, before that engine's next tick. No sockets, no sleeps; reproducible by seed.
 A member's autopilot link may be MAVLink or IMC (a DUNE vehicle: :class:`~sim.worlds.lockstep.World` picks it from
@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 from rmpf_link.analysis.smoothness import EXPERIMENT_SKIP_S, SmoothnessMeter
 from rmpf_link.config import Config
 from rmpf_link.config.sim import ChannelConfig
-from rmpf_link.guidance.team import slot_wait_s
+from rmpf_link.guidance.team_schedule import slot_wait_s
 from sim.channel import Channel, DeliveryQueue
 from sim.worlds.lockstep import World
 

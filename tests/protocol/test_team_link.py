@@ -11,7 +11,7 @@ import pytest
 
 from rmpf_link.codec import team_wire
 from rmpf_link.config import config_from_dict
-from rmpf_link.guidance.team import publish_slot_s
+from rmpf_link.guidance.team_schedule import publish_slot_s
 from rmpf_link.links.team import open_team_link
 from rmpf_link.links.zenoh_config import open_router
 from tests.helpers.procs import free_port, wait_for

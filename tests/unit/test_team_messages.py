@@ -14,16 +14,8 @@ from rmpf_link.codec import team_wire
 from rmpf_link.codec.team_wire import TeamMessage
 from rmpf_link.codec.wire import BadFlags, BadMagic, BadTag, BadVersion, DecodeError, NonFinite, OutOfRange, TrailingBytes, Truncated
 from rmpf_link.config import config_from_dict
-from rmpf_link.guidance.team import (
-    MISS_PROBABILITY,
-    RATE_FILTER_S,
-    TeamMember,
-    heartbeat_interval_s,
-    publish_slot,
-    publish_slot_s,
-    slot_wait_s,
-    target_frame_position_m,
-)
+from rmpf_link.guidance.team import RATE_FILTER_S, TeamMember, target_frame_position_m
+from rmpf_link.guidance.team_schedule import MISS_PROBABILITY, heartbeat_interval_s, publish_slot, publish_slot_s, slot_wait_s
 from rmpf_link.model.poses import TargetState
 
 KEY = bytes(range(32))
