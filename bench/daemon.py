@@ -263,6 +263,7 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
     from rmpf_link.daemon.loop import GuidanceLoop
     from rmpf_link.links.mavlink_transport import PymavlinkTransport
     from rmpf_link.links.factory import open_target_source
+    from rmpf_link.mavlink.autopilot_client import MESSAGES_READ
 
     p_mav, p_tgt = free_port(), free_port()
     cfg_dict = config(10.0)
@@ -295,7 +296,8 @@ def e2e(work: Path, window_s: float, rate_hz: float = 20.0) -> dict[str, Any]:
     mav_link = target = log = None
     try:
         publisher.wait_line("READY", 20.0)
-        mav_link = PymavlinkTransport(cfg.autopilot_link.uri, cfg.autopilot_link.source_system, cfg.autopilot_link.source_component)
+        al = cfg.autopilot_link
+        mav_link = PymavlinkTransport(al.uri, al.source_system, al.source_component, decode=(al.target_system, MESSAGES_READ))  # as rmpf-link run
         log = FlightLog(work / "e2e-log", fsync=False)
         loop = GuidanceLoop(engine, mav_link, clock, log)
         target = open_target_source(cfg.target_link, clock, loop.on_target_datum)

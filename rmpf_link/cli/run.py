@@ -213,8 +213,10 @@ def _autopilot_link(cfg: Config, signing_key: bytes | None, clock: SystemClock) 
 
         return ImcUdpTransport(al.uri, ImcCodec(al.imc.system_id), clock.wall)
     from rmpf_link.links.mavlink_transport import PymavlinkTransport
+    from rmpf_link.mavlink.autopilot_client import MESSAGES_READ
 
-    return PymavlinkTransport(al.uri, al.source_system, al.source_component, signing_key=signing_key, signing_unix_s=clock.wall())
+    return PymavlinkTransport(al.uri, al.source_system, al.source_component, signing_key=signing_key,
+                              signing_unix_s=clock.wall(), decode=(al.target_system, MESSAGES_READ))  # fmt: skip
 
 
 def _viewer(

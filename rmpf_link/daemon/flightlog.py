@@ -31,7 +31,7 @@ import math
 import os
 import struct
 import threading
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -106,15 +106,24 @@ class FlightLog:
 
     # ------------------------------------------------------------------ telemetry.tlog / .lsf
     def log_telemetry(self, raw: bytes, t_unix_s: float) -> bool:
-        """Append one raw packet (sent or received) at ``t_unix_s``; True if it flushed.
+        """Append one raw packet (sent or received) at ``t_unix_s``; True if it flushed (:meth:`log_packets`)."""
+        return self.log_packets((raw,), t_unix_s)
 
-        MAVLink: stamped with ``t_unix_s`` (the tlog format); IMC: as it is (its header holds
-        its time). The file's own deadline runs on the UNIX times passed here.
+    def log_packets(self, raws: Sequence[bytes], t_unix_s: float) -> bool:
+        """Append raw packets (sent or received) that share the time ``t_unix_s``; True if it flushed.
+
+        MAVLink: each stamped with ``t_unix_s`` (the tlog format); IMC: as they are (each header
+        holds its time). The file's own deadline runs on the UNIX times passed here. The packets
+        of one drain are one chunk (one stamp packed, one append).
         """
-        data = _TLOG_STAMP.pack(max(0, round(t_unix_s * 1e6))) + bytes(raw) if self._stamped else bytes(raw)
+        if self._stamped:
+            stamp = _TLOG_STAMP.pack(max(0, round(t_unix_s * 1e6)))
+            data = b"".join([stamp + raw for raw in raws])
+        else:
+            data = b"".join(raws)
         with self._lock:
             self._tlog.append(data, t_unix_s)
-            self.packets_logged += 1
+            self.packets_logged += len(raws)
             if self._tlog.due(t_unix_s, self.flush_interval_s):
                 self._tlog.write(sync=self.fsync)
                 return True

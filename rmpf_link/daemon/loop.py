@@ -11,9 +11,12 @@ of the loop thread between a sample and the estimator.
 
 The autopilot link (MAVLink, or IMC to a DUNE vehicle) is drained, not waited on: the loop sleeps
 until the next deadline (at most ``MAX_WAIT_S`` at a time, then drains the link so its socket
-buffer never fills at low rates), drains once more and ticks. A 50 Hz telemetry stream therefore costs no wake-ups of its own;
-the pose and heartbeat ages the tick sees are measured from the drain that received them
-(at most ``MAX_WAIT_S`` after the frame arrived, well inside the pose and heartbeat timeouts).
+buffer never fills at low rates), drains once more and ticks. A 50 Hz telemetry stream therefore costs no wake-ups of its own,
+and at 10 Hz or faster the loop wakes once a tick: one drain parses the period's frames back to
+back on warm caches (two drains a period cost ~0.4 % of a core more at 10 Hz, the interpreter
+running cold after each sleep). The pose and heartbeat ages the tick sees are measured from the
+drain that received them (at most ``MAX_WAIT_S`` after the frame arrived, well inside the pose
+and heartbeat timeouts).
 The lateness of every tick against its deadline is recorded; summary.json reports p50, p99, max.
 Before the first tick, everything allocated so far is frozen out of the cyclic garbage collector
 (``gc.freeze``): its full collections would otherwise pause the loop ~20 ms.
@@ -24,13 +27,13 @@ from __future__ import annotations
 import gc
 import threading
 from dataclasses import dataclass, field
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Protocol, Sequence
 
 from rmpf_link.daemon.clock import Clock
 from rmpf_link.guidance.engine_base import EngineBase, TickOutput
 from rmpf_link.guidance.intake import TargetDatum
 
-MAX_WAIT_S = 0.05
+MAX_WAIT_S = 0.1  # the default rate's period (config/default.yaml daemon.rate_hz 10)
 DEADLINE_SLACK_S = 1e-6  # a deadline this close counts as reached (no sub-microsecond sleeps)
 
 
@@ -39,17 +42,20 @@ class LogSink(Protocol):
 
     def write_event(self, text: str, now_s: float) -> None: ...
 
-    def log_telemetry(self, raw: bytes, t_unix_s: float) -> None: ...
+    def log_packets(self, raws: Sequence[bytes], t_unix_s: float) -> None: ...
 
 
 class AutopilotTransport(Protocol):
-    """The autopilot link's transport (rmpf_link.links.mavlink_transport, rmpf_link.links.imc_transport): never blocks."""
+    """The autopilot link's transport (rmpf_link.links.mavlink_transport, rmpf_link.links.imc_transport): never blocks.
+
+    ``recv`` gives ``(message, raw)`` per frame, ``(None, raw)`` for one the engine does not read (logged only).
+    """
 
     rejected: int
 
     def send(self, msg: Any) -> bytes: ...
 
-    def recv(self) -> list[tuple[Any, bytes]]: ...
+    def recv(self) -> list[tuple[Any | None, bytes]]: ...
 
     def close(self) -> None: ...
 
@@ -147,11 +153,10 @@ class GuidanceLoop:
         now = self.clock.monotonic()
         with self._lock:
             for msg, _raw in received:
-                self.engine.on_autopilot(msg, now)
+                if msg is not None:
+                    self.engine.on_autopilot(msg, now)
         if self.log is not None:
-            wall = self.clock.wall()
-            for _msg, raw in received:
-                self.log.log_telemetry(raw, wall)
+            self.log.log_packets([raw for _msg, raw in received], self.clock.wall())
 
     def tick(self) -> TickOutput:
         """One control tick at the current time: compute, send, log."""
@@ -179,7 +184,7 @@ class GuidanceLoop:
     def _send(self, msg: Any, wall: float) -> None:
         raw = self.autopilot.send(msg)
         if self.log is not None:
-            self.log.log_telemetry(raw, wall)
+            self.log.log_packets((raw,), wall)
 
     def stop(self) -> None:
         """Send what the engine sends when the daemon stops (a DUNE vehicle's loops released)."""

@@ -34,12 +34,13 @@ class StopSignals:
     def wait(self, timeout_s: float | None = None) -> int | None:
         """Wait up to ``timeout_s`` (None: until a signal); the signal's number, or None if none came."""
         while not self.is_set():
-            select.select([self._r], [], [], None if timeout_s is None else max(0.0, timeout_s))
-            try:
-                while self._r.recv(64):
+            ready, _, _ = select.select([self._r], [], [], None if timeout_s is None else max(0.0, timeout_s))
+            if ready:  # a timeout (the loop's every wake-up) reads nothing: no recv, no exception
+                try:
+                    while self._r.recv(64):
+                        pass
+                except BlockingIOError:
                     pass
-            except BlockingIOError:
-                pass
             if timeout_s is not None:
                 break
         return self.signum

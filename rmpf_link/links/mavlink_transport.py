@@ -3,7 +3,11 @@
 Both expose the same small protocol: ``send(msg)`` (packs with this end's system/component
 ids, sequence and signing; returns the raw bytes), ``recv() -> list[(msg, raw)]`` (never
 blocks) and ``close()``. Frames that fail
-the signature check are counted in ``rejected`` and never returned.
+the signature check are counted in ``rejected`` and never returned. A pymavlink connection told
+which messages its reader reads (``decode``) returns the others from that system as
+``(None, raw)``: checked (whole frame, CRC) but not decoded, which is most of an autopilot's
+stream (GLOBAL_POSITION_INT, VFR_HUD, ...): ~1 us each instead of pymavlink's ~12 us (~30 us in
+the daemon, whose caches are cold after each sleep).
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ class MavlinkTransport(Protocol):
 
     def send(self, msg: mav.MAVLink_message) -> bytes: ...
 
-    def recv(self) -> list[tuple[mav.MAVLink_message, bytes]]: ...
+    def recv(self) -> list[tuple[mav.MAVLink_message | None, bytes]]: ...
 
     def close(self) -> None: ...
 
@@ -64,7 +68,27 @@ def harden_signing(codec: mav.MAVLink) -> None:
     codec.check_signature = check_signature  # type: ignore[method-assign]
 
 
-def _keep_frames(msgs: Iterable[mav.MAVLink_message], out: list[tuple[mav.MAVLink_message, bytes]]) -> int:
+def _unread_frame(data: bytes, system: int, read_ids: frozenset[int]) -> bool:
+    """``data`` is one whole unsigned MAVLink 2 frame from ``system``, of an id outside ``read_ids``, with a good CRC.
+
+    The frame layout and checksum of the MAVLink 2 spec (10-byte header, payload of the length
+    in byte 1, CRC-16/MCRF4XX over all but the magic byte, then the message's CRC_EXTRA): what
+    pymavlink's ``decode`` checks before it would build the message. An id pymavlink does not
+    know has no CRC_EXTRA and is kept unchecked, as ``decode`` keeps it (MAVLink_unknown).
+    """
+    n = len(data)
+    if n < 12 or data[0] != mav.PROTOCOL_MARKER_V2 or data[2] != 0 or n != data[1] + 12 or data[5] != system:
+        return False
+    msg_id = data[7] | data[8] << 8 | data[9] << 16
+    if msg_id in read_ids:
+        return False
+    cls = mav.mavlink_map.get(msg_id)
+    if cls is None:
+        return True
+    return mav.x25crc(data[1:-2] + bytes((cls.crc_extra,))).crc == data[-2] | data[-1] << 8
+
+
+def _keep_frames(msgs: Iterable[mav.MAVLink_message], out: list[tuple[mav.MAVLink_message | None, bytes]]) -> int:
     """Append each parsed message with its raw frame to ``out``, dropping BAD_DATA; returns how many
     of those failed the signature check (counted in ``rejected``)."""
     rejected = 0
@@ -77,7 +101,13 @@ def _keep_frames(msgs: Iterable[mav.MAVLink_message], out: list[tuple[mav.MAVLin
 
 
 class PymavlinkTransport:
-    """A pymavlink connection (``udpin:``, ``udpout:``, ``tcp:``, ``tcpin:``, serial ...)."""
+    """A pymavlink connection (``udpin:``, ``udpout:``, ``tcp:``, ``tcpin:``, serial ...).
+
+    ``decode`` is ``(system id, message ids read)``: a frame from that system of another id, read
+    as a whole (a datagram, or a stream chunk starting where the parser stands), comes back as
+    ``(None, raw)`` once its CRC is checked; every other frame is decoded. Not with signing (each
+    frame's signature is checked by the codec).
+    """
 
     def __init__(
         self,
@@ -87,8 +117,10 @@ class PymavlinkTransport:
         signing_key: bytes | None = None,
         signing_unix_s: float | None = None,
         accept_unsigned: bool = False,
+        decode: tuple[int, frozenset[int]] | None = None,
     ) -> None:
         self.uri = uri
+        self._decode = decode if signing_key is None else None
         self.conn = mavutil.mavlink_connection(
             uri, source_system=source_system, source_component=source_component, dialect="ardupilotmega"
         )
@@ -106,21 +138,27 @@ class PymavlinkTransport:
         self.conn.mav.send(msg)
         return bytes(msg.get_msgbuf())
 
-    def recv(self) -> list[tuple[mav.MAVLink_message, bytes]]:
+    def recv(self) -> list[tuple[mav.MAVLink_message | None, bytes]]:
         """Every frame that has arrived: what the connection's own ``recv`` reads (a UDP datagram, the
-        bytes a TCP or serial stream holds) through the codec's ``parse_buffer``, until nothing is left.
+        bytes a TCP or serial stream holds) through the codec's ``parse_buffer``, until nothing is left;
+        a frame its reader does not read (``decode``) only checked.
 
         ``recv`` still reads the port, so ``udpin:`` learns its peers and ``tcp:`` reconnects as
         before; skipped is only mavutil's per-message bookkeeping (``recv_match``: its ``messages``
         cache, which nothing here reads), ~40 % of the cost of a frame.
         """
-        out: list[tuple[mav.MAVLink_message, bytes]] = []
+        out: list[tuple[mav.MAVLink_message | None, bytes]] = []
         conn = self.conn
+        codec = conn.mav
+        decode = self._decode
         while True:
             data = conn.recv()
             if not data:
                 return out
-            self.rejected += _keep_frames(conn.mav.parse_buffer(data) or (), out)
+            if decode is not None and codec.buf_len() == 0 and _unread_frame(data, *decode):
+                out.append((None, bytes(data)))
+                continue
+            self.rejected += _keep_frames(codec.parse_buffer(data) or (), out)
 
     def close(self) -> None:
         self.conn.close()

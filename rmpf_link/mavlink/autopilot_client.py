@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -146,55 +147,80 @@ class AutopilotClient:
         """Absorb one message from the link (others' messages are ignored).
 
         Telemetry with a non-finite value or an EKF origin off the globe is dropped and counted
-        (``invalid_rx``): a well-framed but corrupt message must not reach the law's state.
+        (``invalid_rx``): a well-framed but corrupt message must not reach the law's state. The
+        autopilot's messages of a type outside :data:`MESSAGES_READ` change nothing (the
+        transport need not decode them).
         """
         if msg.get_srcSystem() != self.cfg.target_system:
             self.counters["ignored_rx"] += 1
             return
-        kind = msg.get_type()
-        if not _valid(kind, msg):
+        read = _READERS.get(msg.get_type())
+        if read is not None:
+            read(self, msg, now_s)
+
+    def _heartbeat(self, msg: Message, now_s: float) -> None:
+        if msg.get_srcComponent() != self.cfg.target_component or msg.autopilot == mav.MAV_AUTOPILOT_INVALID:
+            return  # another component (camera, GCS relay, another companion)
+        v = self.view
+        v.heartbeat_at_s = now_s
+        v.autopilot, v.mav_type = msg.autopilot, msg.type
+        v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+        v.custom_mode = int(msg.custom_mode)
+        self.counters["heartbeats_rx"] += 1
+
+    def _local_position(self, msg: Message, now_s: float) -> None:
+        finite = math.isfinite
+        if not (finite(msg.x) and finite(msg.y) and finite(msg.z)):
             self.counters["invalid_rx"] += 1
             return
+        self._boot(int(msg.time_boot_ms), now_s)
         v = self.view
-        if kind == "HEARTBEAT":
-            if msg.get_srcComponent() != self.cfg.target_component or msg.autopilot == mav.MAV_AUTOPILOT_INVALID:
-                return  # another component (camera, GCS relay, another companion)
-            v.heartbeat_at_s = now_s
-            v.autopilot, v.mav_type = msg.autopilot, msg.type
-            v.armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
-            v.custom_mode = int(msg.custom_mode)
-            self.counters["heartbeats_rx"] += 1
-        elif kind == "LOCAL_POSITION_NED":
-            self._boot(int(msg.time_boot_ms), now_s)
-            v.pos_ned_m = np.array([msg.x, msg.y, msg.z], dtype=float)
-            v.pos_at_s = now_s
-            self.counters["telemetry_rx"] += 1
-        elif kind == "ATTITUDE":
-            self._boot(int(msg.time_boot_ms), now_s)
-            v.attitude_rpy_rad = (float(msg.roll), float(msg.pitch), float(msg.yaw))
-            v.yaw_rate_rad_s = float(msg.yawspeed)
-            v.att_at_s = now_s
-            self.counters["telemetry_rx"] += 1
-        elif kind == "GPS_GLOBAL_ORIGIN":
-            v.origin = GeoOrigin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
-        elif kind == "COMMAND_ACK":
-            v.acks[int(msg.command)] = int(msg.result)
-        elif kind == "PARAM_VALUE":
-            v.params[_text(msg.param_id)] = float(msg.param_value)
-        elif kind == "STATUSTEXT":
-            if msg.get_srcComponent() == self.cfg.target_component:  # the autopilot's own, not a companion's
-                v.texts.append((now_s, int(msg.severity), _text(msg.text)))
-                del v.texts[:-TEXTS_KEPT]
-        elif kind == "EKF_STATUS_REPORT":
-            v.ekf_report = (now_s, int(msg.flags))
-            self._evidence_asks.pop(msg.id, None)
-        elif kind == "SYS_STATUS":
-            present, enabled = int(msg.onboard_control_sensors_present), int(msg.onboard_control_sensors_enabled)
-            v.sys_status = (now_s, present, enabled, int(msg.onboard_control_sensors_health))
-            self._evidence_asks.pop(msg.id, None)
-        elif kind == "CURRENT_MODE":
-            v.current_mode = (now_s, int(msg.custom_mode), int(msg.intended_custom_mode))
-            self._evidence_asks.pop(msg.id, None)
+        v.pos_ned_m = np.array([msg.x, msg.y, msg.z], dtype=float)
+        v.pos_at_s = now_s
+        self.counters["telemetry_rx"] += 1
+
+    def _attitude(self, msg: Message, now_s: float) -> None:
+        finite = math.isfinite
+        if not (finite(msg.roll) and finite(msg.pitch) and finite(msg.yaw) and finite(msg.yawspeed)):
+            self.counters["invalid_rx"] += 1
+            return
+        self._boot(int(msg.time_boot_ms), now_s)
+        v = self.view
+        v.attitude_rpy_rad = (float(msg.roll), float(msg.pitch), float(msg.yaw))
+        v.yaw_rate_rad_s = float(msg.yawspeed)
+        v.att_at_s = now_s
+        self.counters["telemetry_rx"] += 1
+
+    def _origin(self, msg: Message, now_s: float) -> None:
+        if not (abs(msg.latitude) <= 900_000_000 and abs(msg.longitude) <= 1_800_000_000):
+            self.counters["invalid_rx"] += 1
+            return
+        self.view.origin = GeoOrigin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+
+    def _ack(self, msg: Message, now_s: float) -> None:
+        self.view.acks[int(msg.command)] = int(msg.result)
+
+    def _param(self, msg: Message, now_s: float) -> None:
+        self.view.params[_text(msg.param_id)] = float(msg.param_value)
+
+    def _statustext(self, msg: Message, now_s: float) -> None:
+        if msg.get_srcComponent() == self.cfg.target_component:  # the autopilot's own, not a companion's
+            texts = self.view.texts
+            texts.append((now_s, int(msg.severity), _text(msg.text)))
+            del texts[:-TEXTS_KEPT]
+
+    def _ekf_report(self, msg: Message, now_s: float) -> None:
+        self.view.ekf_report = (now_s, int(msg.flags))
+        self._evidence_asks.pop(msg.id, None)
+
+    def _sys_status(self, msg: Message, now_s: float) -> None:
+        present, enabled = int(msg.onboard_control_sensors_present), int(msg.onboard_control_sensors_enabled)
+        self.view.sys_status = (now_s, present, enabled, int(msg.onboard_control_sensors_health))
+        self._evidence_asks.pop(msg.id, None)
+
+    def _current_mode(self, msg: Message, now_s: float) -> None:
+        self.view.current_mode = (now_s, int(msg.custom_mode), int(msg.intended_custom_mode))
+        self._evidence_asks.pop(msg.id, None)
 
     def _boot(self, boot_ms: int, now_s: float) -> None:
         """A boot time that goes backwards by more than 2 s is an autopilot reboot."""
@@ -392,6 +418,23 @@ class AutopilotClient:
         return int((now_s - self._boot_at_s) * 1000.0) & 0xFFFFFFFF
 
 
+# what :meth:`AutopilotClient.on_message` reads, by message type (one table: the transport need decode no other)
+_READERS: dict[str, Callable[[AutopilotClient, Message, float], None]] = {
+    "HEARTBEAT": AutopilotClient._heartbeat,
+    "LOCAL_POSITION_NED": AutopilotClient._local_position,
+    "ATTITUDE": AutopilotClient._attitude,
+    "GPS_GLOBAL_ORIGIN": AutopilotClient._origin,
+    "COMMAND_ACK": AutopilotClient._ack,
+    "PARAM_VALUE": AutopilotClient._param,
+    "STATUSTEXT": AutopilotClient._statustext,
+    "EKF_STATUS_REPORT": AutopilotClient._ekf_report,
+    "SYS_STATUS": AutopilotClient._sys_status,
+    "CURRENT_MODE": AutopilotClient._current_mode,
+}
+# their message ids (pymavlink's own table, CURRENT_MODE added above): the autopilot's other messages change nothing here
+MESSAGES_READ = frozenset(i for i, cls in mav.mavlink_map.items() if cls.msgname in _READERS)
+
+
 def describe_request(msg: Message) -> str:
     """A short name for a message the client built, for log lines: ``arm``, ``mode N`` or the message type."""
     if msg.get_type() == "COMMAND_LONG":
@@ -400,17 +443,6 @@ def describe_request(msg: Message) -> str:
         if msg.command == mav.MAV_CMD_DO_SET_MODE:
             return f"mode {int(msg.param2)}"
     return msg.get_type()
-
-
-def _valid(kind: str, msg: mav.MAVLink_message) -> bool:
-    finite = math.isfinite
-    if kind == "LOCAL_POSITION_NED":
-        return finite(msg.x) and finite(msg.y) and finite(msg.z)
-    if kind == "ATTITUDE":
-        return finite(msg.roll) and finite(msg.pitch) and finite(msg.yaw) and finite(msg.yawspeed)
-    if kind == "GPS_GLOBAL_ORIGIN":
-        return abs(msg.latitude) <= 900_000_000 and abs(msg.longitude) <= 1_800_000_000
-    return True
 
 
 def _text(raw: object) -> str:

@@ -37,7 +37,7 @@ def make_loop(rate_hz: float, target_uri: str | None = None):
     return loop, clock, autopilot, waits
 
 
-@pytest.mark.parametrize("rate_hz, drains_per_period", [(10.0, 2), (50.0, 1)])
+@pytest.mark.parametrize("rate_hz, drains_per_period", [(5.0, 2), (10.0, 1), (50.0, 1)])
 def test_ticks_on_absolute_deadlines_and_drains_mavlink_at_least_every_max_wait(rate_hz, drains_per_period):
     loop, clock, autopilot, waits = make_loop(rate_hz)
     drains: list[float] = []
@@ -66,8 +66,8 @@ def test_mavlink_is_absorbed_at_the_drain_and_logged_raw():
 
         def write_event(self, text, now_s): ...
 
-        def log_telemetry(self, raw, t_unix_s):
-            logged.append(raw)
+        def log_packets(self, raws, t_unix_s):
+            logged.extend(raws)
 
     loop.log = Log()
     raw = autopilot.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 15, 4, 3))

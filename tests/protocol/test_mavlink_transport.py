@@ -72,3 +72,31 @@ def test_frames_failing_the_signature_are_counted_not_returned():
     finally:
         for t in (rx, good, bad):
             t.close()
+
+
+def test_frames_the_reader_does_not_read_come_back_raw_and_checked_the_rest_decoded():
+    """``decode=(1, ids)``: system 1's frames of other ids are (None, raw) after the CRC check; all else as before."""
+    from rmpf_link.mavlink.autopilot_client import MESSAGES_READ
+
+    port = free_port()
+    rx = PymavlinkTransport(f"udpin:127.0.0.1:{port}", 1, 191, decode=(1, MESSAGES_READ))
+    autopilot = PymavlinkTransport(f"udpout:127.0.0.1:{port}", 1, 1)
+    other = PymavlinkTransport(f"udpout:127.0.0.1:{port}", 7, 1)
+    gpi = mav.MAVLink_global_position_int_message(5, 411850000, -87040000, 0, 0, 0, 0, 0, 0)
+    unknown = bytes.fromhex("fd0100000101" "01" "393000" "00" "0000")  # msg id 12345: no CRC_EXTRA known
+    try:
+        sent = [autopilot.send(_attitude(1)), autopilot.send(gpi), other.send(gpi)]
+        corrupt = bytearray(gpi.pack(autopilot.conn.mav))  # packed, not sent
+        corrupt[12] ^= 0xFF  # a payload byte: the CRC no longer matches
+        raw_tx = autopilot.conn.port  # the same socket, so udpin sees the same peer
+        raw_tx.sendto(bytes(corrupt), ("127.0.0.1", port))
+        raw_tx.sendto(unknown, ("127.0.0.1", port))
+        sent.append(autopilot.send(_attitude(2)))
+        got = _receive_all(rx, 5)
+        kinds = [None if m is None else (m.get_type(), m.get_srcSystem()) for m, _ in got]
+        assert kinds == [("ATTITUDE", 1), None, ("GLOBAL_POSITION_INT", 7), None, ("ATTITUDE", 1)]
+        assert [raw for _, raw in got] == sent[:3] + [unknown, sent[3]]  # the corrupt frame dropped, as pymavlink drops it
+        assert mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT not in MESSAGES_READ and mav.MAVLINK_MSG_ID_ATTITUDE in MESSAGES_READ
+    finally:
+        for t in (rx, autopilot, other):
+            t.close()
