@@ -68,24 +68,21 @@ def harden_signing(codec: mav.MAVLink) -> None:
     codec.check_signature = check_signature  # type: ignore[method-assign]
 
 
-def _unread_frame(data: bytes, system: int, read_ids: frozenset[int]) -> bool:
-    """``data`` is one whole unsigned MAVLink 2 frame from ``system``, of an id outside ``read_ids``, with a good CRC.
-
-    The frame layout and checksum of the MAVLink 2 spec (10-byte header, payload of the length
-    in byte 1, CRC-16/MCRF4XX over all but the magic byte, then the message's CRC_EXTRA): what
-    pymavlink's ``decode`` checks before it would build the message. An id pymavlink does not
-    know has no CRC_EXTRA and is kept unchecked, as ``decode`` keeps it (MAVLink_unknown).
-    """
+def _whole_frame_id(data: bytes) -> int | None:
+    """The message id if ``data`` is exactly one unsigned MAVLink 2 frame (10-byte header, the payload
+    length in byte 1, 2 CRC bytes; incompat_flags 0), else None."""
     n = len(data)
-    if n < 12 or data[0] != mav.PROTOCOL_MARKER_V2 or data[2] != 0 or n != data[1] + 12 or data[5] != system:
-        return False
-    msg_id = data[7] | data[8] << 8 | data[9] << 16
-    if msg_id in read_ids:
-        return False
+    if n < 12 or data[0] != mav.PROTOCOL_MARKER_V2 or data[2] != 0 or n != data[1] + 12:
+        return None
+    return data[7] | data[8] << 8 | data[9] << 16
+
+
+def _crc_ok(frame: bytes, msg_id: int) -> bool:
+    """The frame's CRC-16/MCRF4XX over all but the magic byte, then the message's CRC_EXTRA (the MAVLink 2
+    spec; what pymavlink's ``decode`` checks). An id pymavlink does not know has no CRC_EXTRA and passes
+    unchecked, as ``decode`` keeps it (MAVLink_unknown)."""
     cls = mav.mavlink_map.get(msg_id)
-    if cls is None:
-        return True
-    return mav.x25crc(data[1:-2] + bytes((cls.crc_extra,))).crc == data[-2] | data[-1] << 8
+    return cls is None or mav.x25crc(frame[1:-2] + bytes((cls.crc_extra,))).crc == frame[-2] | frame[-1] << 8
 
 
 def _keep_frames(msgs: Iterable[mav.MAVLink_message], out: list[tuple[mav.MAVLink_message | None, bytes]]) -> int:
@@ -141,24 +138,33 @@ class PymavlinkTransport:
     def recv(self) -> list[tuple[mav.MAVLink_message | None, bytes]]:
         """Every frame that has arrived: what the connection's own ``recv`` reads (a UDP datagram, the
         bytes a TCP or serial stream holds) through the codec's ``parse_buffer``, until nothing is left;
-        a frame its reader does not read (``decode``) only checked.
+        a read that is one whole unsigned frame through the codec's ``decode`` (the same checks and
+        message, ~30 % less work), or only checked if its reader does not read it (``decode``).
 
         ``recv`` still reads the port, so ``udpin:`` learns its peers and ``tcp:`` reconnects as
         before; skipped is only mavutil's per-message bookkeeping (``recv_match``: its ``messages``
-        cache, which nothing here reads), ~40 % of the cost of a frame.
+        cache, which nothing here reads), ~40 % of the cost of a frame, and, on the whole-frame
+        path, the codec's receive counters (``total_packets_received``, ...: not read either).
         """
         out: list[tuple[mav.MAVLink_message | None, bytes]] = []
         conn = self.conn
         codec = conn.mav
-        decode = self._decode
+        reader = self._decode
         while True:
             data = conn.recv()
             if not data:
                 return out
-            if decode is not None and codec.buf_len() == 0 and _unread_frame(data, *decode):
-                out.append((None, bytes(data)))
-                continue
-            self.rejected += _keep_frames(codec.parse_buffer(data) or (), out)
+            msg_id = _whole_frame_id(data) if codec.buf_len() == 0 else None
+            if msg_id is None:  # several frames, a part of one, MAVLink 1, signed: the parser's stream
+                self.rejected += _keep_frames(codec.parse_buffer(data) or (), out)
+            elif reader is not None and data[5] == reader[0] and msg_id not in reader[1]:
+                if _crc_ok(data, msg_id):
+                    out.append((None, bytes(data)))
+            else:  # one whole frame: the codec's own decode, without its byte-stream machinery
+                try:
+                    out.append((codec.decode(bytearray(data)), bytes(data)))
+                except mav.MAVError as exc:  # what parse_buffer would return as BAD_DATA
+                    self.rejected += "signature" in str(exc).lower()
 
     def close(self) -> None:
         self.conn.close()

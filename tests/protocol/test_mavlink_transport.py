@@ -100,3 +100,34 @@ def test_frames_the_reader_does_not_read_come_back_raw_and_checked_the_rest_deco
     finally:
         for t in (rx, autopilot, other):
             t.close()
+
+
+def test_a_whole_frame_datagram_decodes_to_what_the_parser_gives_and_unsigned_ones_are_rejected_under_signing():
+    port, signed_port = free_port(), free_port()
+    rx = PymavlinkTransport(f"udpin:127.0.0.1:{port}", 1, 191)
+    signing_rx = PymavlinkTransport(f"udpin:127.0.0.1:{signed_port}", 1, 191, signing_key=b"k" * 32, signing_unix_s=1.8e9)
+    tx = PymavlinkTransport(f"udpout:127.0.0.1:{port}", 1, 1)
+    unsigned = PymavlinkTransport(f"udpout:127.0.0.1:{signed_port}", 1, 1)
+    msgs = [
+        mav.MAVLink_heartbeat_message(mav.MAV_TYPE_SURFACE_BOAT, mav.MAV_AUTOPILOT_ARDUPILOTMEGA, 129, 15, 4, 3),
+        _attitude(7),
+        mav.MAVLink_statustext_message(mav.MAV_SEVERITY_WARNING, b"EKF variance", 3, 1),
+        mav.MAVLink_param_value_message(b"FS_PILOT_INPUT", 1.0, 9, 500, 17),
+        mav.MAVLink_local_position_ned_message(10, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),  # zeros: a truncated payload
+    ]
+    try:
+        sent = [tx.send(m) for m in msgs]
+        got = _receive_all(rx, len(msgs))
+        parser = mav.MAVLink(None, 1, 191)
+        parser.robust_parsing = True
+        want = [parser.parse_buffer(raw)[0] for raw in sent]
+        assert [raw for _, raw in got] == sent
+        for (m, _), w in zip(got, want):
+            assert type(m) is type(w) and m.to_dict() == w.to_dict()
+            assert vars(m.get_header()) == vars(w.get_header()) and m.get_msgbuf() == w.get_msgbuf() and m._signed is w._signed
+        for m in msgs[:3]:
+            unsigned.send(m)
+        wait_for(lambda: signing_rx.recv() == [] and signing_rx.rejected == 3, 4.0, poll_s=0.01)
+    finally:
+        for t in (rx, signing_rx, tx, unsigned):
+            t.close()
