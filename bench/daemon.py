@@ -6,7 +6,8 @@ peer), on loopback ports picked at run time, configs written to a temporary dire
 window starts once the flight log shows ENGAGED (setpoints streaming).
 
 * CPU % of one core and RSS: from outside, ``/proc/PID/stat`` (utime + stime, every thread)
-  at both ends of the window and ``/proc/PID/status`` VmRSS sampled at 1 Hz (max reported).
+  at both ends of the window and ``/proc/PID/status`` VmRSS sampled at 1 Hz (max reported); the
+  daemon's CPU by thread beside it (``/proc/PID/task/*/stat``: the loop thread, Zenoh's runtime).
 * Loop jitter: from the daemon's flight log, whose tick ``t`` is ``time.monotonic()`` read at
   the start of each tick, i.e. just before the setpoint is computed and sent: the period error
   is ``t[k+1] - t[k] - 1/rate`` over the ENGAGED ticks of the window (headline: p99 of its
@@ -37,6 +38,7 @@ window starts once the flight log shows ENGAGED (setpoints streaming).
 from __future__ import annotations
 
 import json
+import os
 import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -46,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from bench.common import (
+    CLK_TCK,
     PYTHON,
     Child,
     Figures,
@@ -176,12 +179,37 @@ def period_errors(ticks: list[dict[str, Any]], rate_hz: float, t_from: float, t_
     }
 
 
+def thread_cpu_s(pid: int) -> dict[str, tuple[str, float]]:
+    """utime + stime (s) of each live thread of ``pid`` by thread id, with the thread's name (/proc/PID/task/TID/stat)."""
+    out: dict[str, tuple[str, float]] = {}
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                stat = f.read()
+        except FileNotFoundError:  # the thread ended meanwhile
+            continue
+        name, fields = stat[stat.index("(") + 1 : stat.rindex(")")], stat[stat.rindex(")") + 2 :].split()
+        out[tid] = (name, (int(fields[11]) + int(fields[12])) / CLK_TCK)
+    return out
+
+
+def threads_percent(before: dict[str, tuple[str, float]], after: dict[str, tuple[str, float]], window_s: float) -> dict[str, float]:
+    """CPU % of one core of each thread over the window, summed by thread name (the loop's is the process's name)."""
+    out: dict[str, float] = {}
+    for tid, (name, cpu_s) in after.items():
+        used = cpu_s - before.get(tid, (name, 0.0))[1]
+        out[name] = round(out.get(name, 0.0) + 100.0 * used / window_s, 3)
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
 def cpu_rss(work: Path, window_s: float, rate_hz: float, env: dict[str, str] | None = None) -> dict[str, Any]:
     rig = Rig(work, rate_hz, env)
     try:
         time.sleep(1.0)  # past the engage ramp's first ticks
         t_from = time.monotonic()
+        threads_from = thread_cpu_s(rig.daemon.pid)
         usage = measure_window(rig.pids(), window_s)
+        threads = threads_percent(threads_from, thread_cpu_s(rig.daemon.pid), time.monotonic() - t_from)
         t_to = time.monotonic()
     finally:
         summ = rig.stop()
@@ -190,6 +218,7 @@ def cpu_rss(work: Path, window_s: float, rate_hz: float, env: dict[str, str] | N
         "rate_hz": rate_hz,
         "window_s": window_s,
         "usage": usage,
+        "daemon_threads_cpu_percent": threads,  # by thread name: the loop, Zenoh's runtime (rx-*, tx-*, net-*, app-*)
         "jitter": period_errors(ticks, rate_hz, t_from, t_to),
         "daemon_summary": {k: summ.get(k) for k in ("loop", "setpoints_sent", "final_state", "autopilot", "exit_code")},
     }
