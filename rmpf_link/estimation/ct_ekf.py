@@ -144,14 +144,14 @@ class CoordinatedTurnModel(PlanarModel):
         qxy = (along - lat) * cm * sm
         qyy = along * sm * sm + lat * cm * cm + cur
         q02, q03, q04, q12, q13, q14, qcc = -pos_psi * sm, pos_u * cm, -pos_r * sm, pos_psi * cm, pos_u * sm, pos_r * cm, qc * dt
-        Q = np.array(  # flat, then shaped: cheaper than from nested lists
+        Q = np.fromiter(  # flat, then shaped: cheaper than from nested lists (or np.array of a tuple)
             (qxx, qxy, q02, q03, q04, pos_c, 0.0,
              qxy, qyy, q12, q13, q14, 0.0, pos_c,
              q02, q12, psi_psi, 0.0, psi_r, 0.0, 0.0,
              q03, q13, 0.0, qu * dt, 0.0, 0.0, 0.0,
              q04, q14, psi_r, 0.0, qr * dt, 0.0, 0.0,
              pos_c, 0.0, 0.0, 0.0, 0.0, qcc, 0.0,
-             0.0, pos_c, 0.0, 0.0, 0.0, 0.0, qcc)
+             0.0, pos_c, 0.0, 0.0, 0.0, 0.0, qcc), float, 49,
         ).reshape(7, 7)  # fmt: skip
         return x_new, F, Q
 
@@ -160,9 +160,16 @@ class CoordinatedTurnModel(PlanarModel):
         return x, self.P0
 
     def predict(self, s: FilterState, dt: float) -> FilterState:
+        """``x+ = f(x)``, ``P+ = sym(F P F^T + Q)`` with ``sym(A) = (A + A^T) / 2``.
+
+        ``np.dot`` rather than ``@`` (the same BLAS product at half the call cost on 7 x 7), sums in place.
+        """
         x, F, Q = self.transition(s[0], dt)
-        P = F @ s[1] @ F.T + Q
-        return x, 0.5 * (P + P.T)
+        P = np.dot(np.dot(F, s[1]), F.T)
+        P += Q
+        S = P + P.T
+        S *= 0.5
+        return x, S
 
     def update(self, s: FilterState, pos_ne_m: Array, heading_rad: float) -> FilterState:
         return self.update_likelihood(s, pos_ne_m, heading_rad)[0]
@@ -225,10 +232,7 @@ class CoordinatedTurnModel(PlanarModel):
         return translate_state(s, d_ne_m)
 
     def readout(self, s: FilterState) -> PlanarReadout:
-        x = s[0]
-        psi, u = float(x[2]), float(x[3])
-        vn, ve = u * math.cos(psi) + float(x[5]), u * math.sin(psi) + float(x[6])
-        return PlanarReadout(float(x[0]), float(x[1]), psi, vn, ve, float(x[4]), s[1])
+        return PlanarReadout(*motion(s[0]), s[1])
 
     def initial_cov(self) -> Array:
         return self.P0.copy()
@@ -242,17 +246,32 @@ class IMMState(NamedTuple):
     since_update_s: float
 
 
-def mix_two(f0: FilterState, f1: FilterState, w0: float, ref_heading_rad: float) -> FilterState:
-    """Moment match of ``w0 N(f0) + (1 - w0) N(f1)``; headings averaged as offsets from ``ref_heading_rad``."""
-    w1 = 1.0 - w0
+def motion(x: Array) -> tuple[float, float, float, float, float, float]:
+    """(north, east, heading, v_north, v_east, yaw rate) of a state: the ground velocity ``u e(psi) + c``."""
+    px, py, psi, u, r, cn, ce = x.tolist()
+    return px, py, psi, u * math.cos(psi) + cn, u * math.sin(psi) + ce, r
+
+
+def _aligned(f0: FilterState, f1: FilterState, ref_heading_rad: float) -> tuple[Array, Array]:
+    """Copies of both means with their headings as ``ref_heading_rad`` plus the wrapped offset from it."""
     x0, x1 = f0[0].copy(), f1[0].copy()
     x0[2] = ref_heading_rad + wrap_angle_rad(x0[2] - ref_heading_rad)
     x1[2] = ref_heading_rad + wrap_angle_rad(x1[2] - ref_heading_rad)
-    d = x0 - x1
-    x = w0 * x0 + w1 * x1
+    return x0, x1
+
+
+def _spread(P0: Array, P1: Array, w0: float, d: Array) -> Array:
+    """The mixture's covariance ``w0 P0 + w1 P1 + w0 w1 d d^T`` (``d`` the difference of the aligned means)."""
+    w1 = 1.0 - w0
+    return w0 * P0 + w1 * P1 + (w0 * w1) * (d[:, None] * d)
+
+
+def mix_two(f0: FilterState, f1: FilterState, w0: float, ref_heading_rad: float) -> FilterState:
+    """Moment match of ``w0 N(f0) + (1 - w0) N(f1)``; headings averaged as offsets from ``ref_heading_rad``."""
+    x0, x1 = _aligned(f0, f1, ref_heading_rad)
+    x = w0 * x0 + (1.0 - w0) * x1
     x[2] = wrap_angle_rad(x[2])
-    P = w0 * f0[1] + w1 * f1[1] + (w0 * w1) * np.outer(d, d)
-    return x, P
+    return x, _spread(f0[1], f1[1], w0, x0 - x1)
 
 
 class InteractingCTModel(PlanarModel):
@@ -315,8 +334,12 @@ class InteractingCTModel(PlanarModel):
         if self._last[0] is s and self._last[1] is not None:
             return self._last[1]
         w0 = float(s.mu[0])
-        _, P = mix_two(s.filters[0], s.filters[1], w0, self._reference_heading(s, w0))
-        out = self._combined(s, 0.5 * (P + P.T))
+        f0, f1 = s.filters
+        x0, x1 = _aligned(f0, f1, self._reference_heading(s, w0))
+        P = _spread(f0[1], f1[1], w0, x0 - x1)  # mix_two's covariance (its mean is not read here)
+        S = P + P.T
+        S *= 0.5
+        out = self._combined(s, S)
         self._last = (s, out)
         return out
 
@@ -326,21 +349,14 @@ class InteractingCTModel(PlanarModel):
 
     def _combined(self, s: IMMState, cov: Array | None) -> PlanarReadout:
         """The models' readouts weighted by their probabilities, with ``cov``."""
-        m0, m1 = self.models
-        o0, o1 = m0.readout(s.filters[0]), m1.readout(s.filters[1])
+        n0, e0, h0, vn0, ve0, r0 = motion(s.filters[0][0])
+        n1, e1, h1, vn1, ve1, r1 = motion(s.filters[1][0])
         w0 = float(s.mu[0])
         w1 = 1.0 - w0
         ref = self._reference_heading(s, w0)
-        heading = wrap_angle_rad(
-            ref + w0 * wrap_angle_rad(o0.heading_rad - ref) + w1 * wrap_angle_rad(o1.heading_rad - ref)
-        )
+        heading = wrap_angle_rad(ref + w0 * wrap_angle_rad(h0 - ref) + w1 * wrap_angle_rad(h1 - ref))
         return PlanarReadout(
-            w0 * o0.north_m + w1 * o1.north_m,
-            w0 * o0.east_m + w1 * o1.east_m,
-            heading,
-            w0 * o0.v_north_m_s + w1 * o1.v_north_m_s,
-            w0 * o0.v_east_m_s + w1 * o1.v_east_m_s,
-            w0 * o0.yaw_rate_rad_s + w1 * o1.yaw_rate_rad_s,
+            w0 * n0 + w1 * n1, w0 * e0 + w1 * e1, heading, w0 * vn0 + w1 * vn1, w0 * ve0 + w1 * ve1, w0 * r0 + w1 * r1,
             cov,  # type: ignore[arg-type]
         )
 
