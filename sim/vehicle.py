@@ -184,38 +184,49 @@ class Vehicle:
         out: list[Any] = []
         ap = self.autopilot
         act = ap.actuation
-        cfg = self.cfg
         dt = self.dt_s
-        dist = self.disturbance
         n_steps = int(math.floor((t_s - self.t_s) / dt + 1e-9))
+        if n_steps <= 0:
+            return out
+        # loop invariants bound once (the 100 Hz path): methods, the plant's constants
+        update, sample, nav, sync_nav = ap.update, self.disturbance.sample, self.nav, self._sync_nav
+        when_disarmed = self.cfg.current_when_disarmed
         pp = self._planar_params
         rmax = pp.yaw_rate_max_rad_s
+        inv_tau_v, inv_tau_r, inv_v_full, a_max = self._inv_tau_v, self._inv_tau_r, self._inv_v_full, self._authority_max
+        unicycle_like = self.planar and not self._ackermann
+        # the plant's command saturated once per new value: compared by identity, as the autopilot hands the
+        # same float objects on while its setpoint holds (any other object, even an equal one, is saturated again)
+        commanded: tuple[object, object] = (None, None)
+        saturated = (0.0, 0.0)
         stamp = not self.imc  # IMC messages carry their time in the header already
         for _ in range(n_steps):
             t = self.t_s
-            events = ap.update(t, self.nav)
+            events = update(t, nav)
             if events:
                 if stamp:
                     for m in events:
                         m._timestamp = t
                 out.extend(events)
-            d = dist.sample(t, dt, ap.armed or cfg.current_when_disarmed)
-            if self._ackermann:
-                self._n, self._e, psi, self._v, self._r = ackermann_rk4(
-                    self._n, self._e, self._psi, self._v, self._r,
-                    saturate_speed(pp, act.speed_m_s), clip(act.yaw_rate_rad_s, -rmax, rmax),
-                    d[0], d[1], d[3], dt, self._inv_tau_v, self._inv_tau_r, self._inv_r_min,
-                )  # fmt: skip
-                self._psi = wrap_angle_rad(psi)
-            elif self.planar:
+            d = sample(t, dt, ap.armed or when_disarmed)
+            if unicycle_like:
+                v_c, r_c = act.speed_m_s, act.yaw_rate_rad_s
+                if v_c is not commanded[0] or r_c is not commanded[1]:
+                    commanded, saturated = (v_c, r_c), (saturate_speed(pp, v_c), clip(r_c, -rmax, rmax))
                 self._n, self._e, psi, self._v, self._r = planar_rk4(
-                    self._n, self._e, self._psi, self._v, self._r,
-                    saturate_speed(pp, act.speed_m_s), clip(act.yaw_rate_rad_s, -rmax, rmax),
-                    d[0], d[1], d[3], dt, self._inv_tau_v, self._inv_tau_r, self._inv_v_full, self._authority_max,
+                    self._n, self._e, self._psi, self._v, self._r, saturated[0], saturated[1],
+                    d[0], d[1], d[3], dt, inv_tau_v, inv_tau_r, inv_v_full, a_max,
                 )  # fmt: skip
                 self._psi = wrap_angle_rad(psi)
                 if self._lauv:
                     self._d, self._w = lauv_depth_step(self._d, act.depth_m, dt)
+            elif self._ackermann:
+                self._n, self._e, psi, self._v, self._r = ackermann_rk4(
+                    self._n, self._e, self._psi, self._v, self._r,
+                    saturate_speed(pp, act.speed_m_s), clip(act.yaw_rate_rad_s, -rmax, rmax),
+                    d[0], d[1], d[3], dt, inv_tau_v, inv_tau_r, self._inv_r_min,
+                )  # fmt: skip
+                self._psi = wrap_angle_rad(psi)
             elif self._multicopter:
                 m = step_multicopter(
                     self._multicopter_params,
@@ -239,7 +250,7 @@ class Vehicle:
                 self._vel, self._r = (x.vel_n_m_s, x.vel_e_m_s, x.vel_d_m_s), x.yaw_rate_rad_s
             self._k += 1
             self.t_s = t = self._t0_s + self._k * dt
-            self._sync_nav()
+            sync_nav()
             if t >= ap.next_telemetry_s:
                 self._sync_reported()
                 msgs = ap.telemetry(t, self.reported)
