@@ -365,19 +365,9 @@ class FastPlanarController:
 
 
 def to_step_output(o: FastOutput) -> StepOutput:
-    """The :class:`StepOutput` (numpy arrays) of a :class:`FastOutput`."""
+    """The :class:`StepOutput` (numpy arrays) of a :class:`FastOutput`: its vectors are views of one array."""
+    v = np.fromiter(o[:6] + o[11:17] + o[18:], float, 14)  # u_sat, u_raw, e_v, w_v, d_hat_body, d_v_hat, p_d
     return StepOutput(
-        u_sat=np.array([o.speed_cmd_m_s, o.yaw_rate_cmd_rad_s]),
-        u_raw=np.array([o.speed_raw_m_s, o.yaw_rate_raw_rad_s]),
-        e_v=np.array([o.e_x_m, o.e_y_m]),
-        e_norm_m=o.e_norm_m,
-        gamma=o.gamma,
-        gamma_dot=o.gamma_dot,
-        g_err=o.g_err,
-        eta=o.eta,
-        w_v=np.array([o.w_x, o.w_y]),
-        d_hat_body=np.array([o.d_hat_x, o.d_hat_y]),
-        d_v_hat_ned_m_s=np.array([o.d_v_hat_n_m_s, o.d_v_hat_e_m_s]),
-        d_w_hat_rad_s=o.d_w_hat_rad_s,
-        p_d_ned_m=np.array([o.p_d_n_m, o.p_d_e_m]),
-    )
+        v[0:2], v[2:4], v[4:6], o.e_norm_m, o.gamma, o.gamma_dot, o.g_err, o.eta, v[6:8], v[8:10], v[10:12],
+        o.d_w_hat_rad_s, v[12:14],
+    )  # fmt: skip

@@ -85,16 +85,24 @@ def shape(
     """
     if last is None or dt_s <= 0.0 or release >= 1.0:
         return wanted
-    out = np.array(wanted, dtype=float)
     k = velocity_channels
     widen = dt_s / (1.0 - release)
     a = p.accel_max_m_s2 * widen
+    alpha = p.yaw_accel_max_rad_s2 * widen
+    if k == 1:  # a forward speed: (S-1) on floats (||v* - v|| of one channel is sqrt of its square, as below)
+        w, prev = np.asarray(wanted, dtype=float).tolist(), np.asarray(last, dtype=float).tolist()
+        if a > 0.0:
+            change = w[0] - prev[0]
+            size = math.sqrt(change * change)
+            if size > a:
+                w[0] = prev[0] + change * (a / size)
+        return np.array([w[0]] + [_step(x, y, alpha) for x, y in zip(w[1:], prev[1:])])
+    out = np.array(wanted, dtype=float)
     if a > 0.0:
         change = out[:k] - last[:k]
         size = math.sqrt(float(change @ change))
         if size > a:
             out[:k] = last[:k] + change * (a / size)
-    alpha = p.yaw_accel_max_rad_s2 * widen
     for i in range(k, out.shape[0]):
         out[i] = _step(float(out[i]), float(last[i]), alpha)
     return out
