@@ -127,26 +127,30 @@ class SteeredTrajectory:
             [(self._x, self._mode)], maxlen=self.RECENT_STEPS
         )  # grid states k - len + 1 .. k
 
-    def _deriv(self, x: tuple[float, float, float], mode: int) -> tuple[float, float, float, float]:
-        """(n', e', psi', speed) at state x."""
-        n, e, psi = x
+    def _deriv(self, n: float, e: float, psi: float, mode: int) -> tuple[float, float, float, float]:
+        """(n', e', psi', speed) at state (n, e, psi): psi' = sat(ff + wrap(chi_d - psi) / tau, r_max)."""
         chi, ff, moving = self._guidance.command(n, e, mode)
         if not moving:
             return 0.0, 0.0, 0.0, 0.0
-        rate = min(max(ff + wrap_angle_rad(chi - psi) / self._tau, -self._r_max), self._r_max)
-        return self._speed * math.cos(psi), self._speed * math.sin(psi), rate, self._speed
+        r_max = self._r_max
+        rate = ff + wrap_angle_rad(chi - psi) / self._tau
+        rate = -r_max if rate < -r_max else r_max if rate > r_max else rate  # min(max(rate, -r_max), r_max), NaN kept
+        v = self._speed
+        return v * math.cos(psi), v * math.sin(psi), rate, v
 
     def _rk4(self, x: tuple[float, float, float], h: float, m: int) -> tuple[float, float, float]:
         n, e, p = x
-        a = self._deriv(x, m)
-        b = self._deriv((n + 0.5 * h * a[0], e + 0.5 * h * a[1], p + 0.5 * h * a[2]), m)
-        c = self._deriv((n + 0.5 * h * b[0], e + 0.5 * h * b[1], p + 0.5 * h * b[2]), m)
-        d = self._deriv((n + h * c[0], e + h * c[1], p + h * c[2]), m)
+        f = self._deriv
+        hh = 0.5 * h
+        a0, a1, a2, _ = f(n, e, p, m)
+        b0, b1, b2, _ = f(n + hh * a0, e + hh * a1, p + hh * a2, m)
+        c0, c1, c2, _ = f(n + hh * b0, e + hh * b1, p + hh * b2, m)
+        d0, d1, d2, _ = f(n + h * c0, e + h * c1, p + h * c2, m)
         w = h / 6.0
         return (
-            n + w * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]),
-            e + w * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1]),
-            p + w * (a[2] + 2.0 * b[2] + 2.0 * c[2] + d[2]),
+            n + w * (a0 + 2.0 * b0 + 2.0 * c0 + d0),
+            e + w * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+            p + w * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
         )
 
     def at(self, t_s: float) -> TruthState:
@@ -177,7 +181,7 @@ class SteeredTrajectory:
         rest = t_s - k * self._h
         if rest > 0.0:
             x = self._rk4(x, rest, mode)
-        _, _, rate, speed = self._deriv(x, mode)
+        _, _, rate, speed = self._deriv(x[0], x[1], x[2], mode)
         return planar_state(t_s, x[0], x[1], x[2], speed, rate)
 
 
