@@ -83,6 +83,9 @@ class Ekf:
 
     def step(self, t_s: float, armed: bool) -> list[str]:
         """Advance to ``t_s``: the events now (``LOST_POSITION``, ``FAILSAFE``, ``USING_GPS``, ``CLEARED``)."""
+        if armed and self._lost_at_s is None and self._back_at_s is None and not (self.no_position or self.failsafe):
+            self._bad_since_s = None  # the healthy, armed case of the checks below (every control step): no event
+            return []
         events: list[str] = []
         lost = self._lost_at_s
         if lost is not None and not self.no_position and t_s - lost >= self.failsafe_delay_s - EKF_CHECK_S:
