@@ -151,7 +151,7 @@ class World:
         if self.codec:
             self._send(self.autopilot_end, kept, "to_daemon")
             self._daemon_receives()
-        else:
+        elif kept:
             self._daemon_gets(_stamped(kept, self.autopilot_end))
 
     def _daemon_receives(self) -> None:
@@ -353,7 +353,8 @@ class World:
 
 def _stamped(msgs: list[mav.MAVLink_message], sender: LoopbackEnd) -> list[mav.MAVLink_message]:
     """Without the codec: give each message its sender's ids, as parsing its frame would (in its own header)."""
-    system, component = sender.mav.srcSystem, sender.mav.srcComponent
+    ids = sender.mav
+    system, component = ids.srcSystem, ids.srcComponent
     for m in msgs:
         h = m._header
         h.srcSystem, h.srcComponent = system, component
