@@ -7,7 +7,8 @@
   the target simulator alone (issue 3's figure: the
   vehicle in GUIDED taking a 10 Hz setpoint as message objects, no daemon, no codec), the scalar
   paper scenario (``sim.worlds.scenario.run``: no codec, no daemon shell) and the floor set by the
-  MAVLink codec (its per-call cost times the messages per simulated second).
+  MAVLink codec (its per-call cost times the messages per simulated second); and where a simulated
+  second of the lockstep goes (``cost_split``: the daemon's engine, the vehicle, the target, the rest).
 * Monte Carlo: 100 runs (seeds 0..99) of the 900 s paper scenario with FOSM-DO and the paper
   filter through :func:`sim.experiments.batch.run_batch` (vectorised across runs, both cores); baseline: one
   scalar ``sim.worlds.scenario.run`` timed here, extrapolated to 100 runs on 2 processes.
@@ -95,6 +96,42 @@ def lockstep(sim_s: float, codec: bool = False) -> dict[str, Any]:
     }
 
 
+def lockstep_split(sim_s: float) -> dict[str, Any]:
+    """Where a lockstep simulated second goes (wall us): the daemon's engine, the SITL vehicle, the target, the rest.
+
+    The engine: its ticks, the autopilot's messages and the target's datums handed to it; the
+    vehicle: its integration with its telemetry, and the messages it handles; the target
+    simulator; the rest: the world's own loop and loopback. Timed by wrappers (which cost a
+    little) on a run of its own, apart from the headline figure's.
+    """
+    cfg = config_from_dict(NEAR, source="bench")
+    world = World(cfg, codec=False)
+    world.run_until(20.0)
+    spent = dict.fromkeys(("daemon_engine", "vehicle", "target"), 0.0)
+    parts = (
+        (world.engine, ("tick", "on_autopilot", "on_target_datum"), "daemon_engine"),
+        (world.vehicle, ("advance", "handle"), "vehicle"),
+        (world.target, ("advance",), "target"),
+    )
+    for obj, names, part in parts:
+        for name in names:
+
+            def timed(*args: Any, _inner: Any = getattr(obj, name), _part: str = part, **kwargs: Any) -> Any:
+                t0 = time.perf_counter()
+                try:
+                    return _inner(*args, **kwargs)
+                finally:
+                    spent[_part] += time.perf_counter() - t0
+
+            setattr(obj, name, timed)
+    t0 = time.perf_counter()
+    world.run_until(20.0 + sim_s)
+    wall = time.perf_counter() - t0
+    us = {k: round(v / sim_s * 1e6, 1) for k, v in spent.items()}
+    return {"simulated_s": sim_s, "us_per_sim_s": {**us, "rest": round((wall - sum(spent.values())) / sim_s * 1e6, 1),
+                                                 "total": round(wall / sim_s * 1e6, 1)}}  # fmt: skip
+
+
 def _messages_per_sim_s(sim_s: float) -> float:
     """MAVLink messages crossing the loopback per simulated second (both directions), counted on a short run."""
     cfg = config_from_dict(NEAR, source="bench")
@@ -144,6 +181,7 @@ def run(quick: bool, codec_us: float | None = None) -> Figures:
     ls_codec = lockstep(sim_s, codec=True)
     vt = vehicle_and_target(sim_s)
     msgs = _messages_per_sim_s(5.0 if quick else 60.0)
+    split = lockstep_split(5.0 if quick else 60.0)
     mc = monte_carlo(quick)
     scen_rtf = mc["duration_s"] / mc["baseline_scalar_one_run_s"]
     mc_value = mc["extrapolated_to_900s_runs"] if quick else mc["wall_s"]
@@ -154,6 +192,7 @@ def run(quick: bool, codec_us: float | None = None) -> Figures:
             "vehicle_and_target_only": vt,
             "baseline_scalar_paper_scenario_realtime_factor": round(scen_rtf, 1),
             "mavlink_messages_per_sim_s": round(msgs, 2),
+            "cost_split": split,
         },
         "monte_carlo_detail": mc,
     }
