@@ -79,6 +79,7 @@ from rmpf_link.estimation.types import (
 from rmpf_link.model.geometry import Array, wrap_angle_rad
 
 _RECENT_TIMES = 32  # fused source times remembered for duplicate detection
+_MAX_DEFERRED_CORRECTIONS = 8  # fixes whose smoothing correction waits for a reader of the estimate, at most
 
 
 class PlanarReadout(NamedTuple):
@@ -132,6 +133,16 @@ class PlanarModel(ABC):
         """P0 (reported before the first sample)."""
 
 
+class _Correction(NamedTuple):
+    """A fix's jump at the estimator's time ``t_s`` for the smoothing: from ``prior`` ``(planar, depth, t_state_s)``
+    brought to ``t_s``, to the state after the fusion (``planar``, ``depth`` at ``t_s``)."""
+
+    t_s: float
+    prior: tuple[Any, FilterState | None, float]
+    planar: Any
+    depth: FilterState | None
+
+
 class _Entry(NamedTuple):
     t_s: float  # estimator time when recorded
     t_state_s: float  # time the state refers to (differs only while lost: not propagated)
@@ -169,6 +180,7 @@ class HistoryEstimator:
         self._last_meas: TargetMeasurement | None = None
         self._outage_counted = False
         self._blend: Blend | None = None  # the correction being blended in (smoothing), None: none
+        self._corrections: list[_Correction] = []  # fixes not yet taken into the blend (_blend_now)
         self._held_from: float | None = None  # estimator time the coast ended (the hold began), None: not held
         self._coasted_s = 0.0  # how long the prediction has been followed past the timeout
 
@@ -277,7 +289,7 @@ class HistoryEstimator:
             cov=o.cov.copy(),
             status=status,
             age_s=float(age),
-            smoothed=None if self._blender is None else self._blender.apply(self._blend, self._t_state, k),
+            smoothed=None if self._blender is None else self._blender.apply(self._blend_now(), self._t_state, k),
             coasted_s=age - self.timeout_s if past else 0.0,
         )
 
@@ -398,13 +410,28 @@ class HistoryEstimator:
         for tau in replay:
             self._advance(tau)
         if self._blender is None or prior is None:
-            self._blend = None
+            self._blend, self._corrections = None, []
             return
-        # the jump at the estimator's time: the prior state brought there (a sample ahead) vs now
+        # the jump at the estimator's time, taken into the blend by its next reader (_blend_now)
         if predicted is not None and not replay:  # the same propagation of the same state to the same time
-            planar0, depth0 = predicted
-        else:
-            planar0, depth0 = self._propagate(prior[0], prior[1], self._t_state - prior[2])
-        before = self._kinematics(self.model.motion_readout(planar0), depth0)
-        after = self._kinematics(self.model.motion_readout(self._planar), self._depth_state)
-        self._blend = self._blender.corrected(self._blend, self._t_state, before, after)
+            prior = (*predicted, self._t_state)
+        if len(self._corrections) >= _MAX_DEFERRED_CORRECTIONS:  # nobody reads the estimate: do not hoard states
+            self._blend_now()
+        self._corrections.append(_Correction(self._t_state, prior, self._planar, self._depth_state))
+
+    def _blend_now(self) -> Blend | None:
+        """The blend with the corrections of the fixes since the last call taken in, in order.
+
+        Deferred from :meth:`_fuse` to the next reader of the estimate: the sample is in the filter
+        on arrival; what the law gets from it is needed at the next tick. Each correction is the
+        jump at the estimator's time then: the prior state brought there (a sample ahead) vs the
+        state after the fusion; the states are immutable, so the result is the same as at the fusion.
+        """
+        assert self._blender is not None
+        for c in self._corrections:
+            planar0, depth0 = self._propagate(c.prior[0], c.prior[1], c.t_s - c.prior[2])
+            before = self._kinematics(self.model.motion_readout(planar0), depth0)
+            after = self._kinematics(self.model.motion_readout(c.planar), c.depth)
+            self._blend = self._blender.corrected(self._blend, c.t_s, before, after)
+        self._corrections = []
+        return self._blend

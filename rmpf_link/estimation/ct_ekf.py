@@ -78,6 +78,22 @@ _SERIES_BELOW = 1e-2  # |a| below which s(a) and s'(a) use their Taylor series
 _EYE7 = np.eye(7)
 
 
+def gaussian_loglik(y: Array, s_inv: Array) -> float:
+    """``log N(y; 0, S) = -(y^T S^-1 y - log det S^-1 + m log 2 pi) / 2`` of an m-vector innovation ``y``.
+
+    S is SPD, so ``det S^-1 > 0``. For m = 3 (the pose) on floats, the determinant by cofactors
+    (``S = P + R`` with measurement variances of 1e-4 and more: ``S^-1`` is far from overflow);
+    other sizes by ``slogdet``.
+    """
+    if y.shape[0] != 3:
+        return -0.5 * (float(y @ s_inv @ y) - float(np.linalg.slogdet(s_inv)[1]) + y.shape[0] * _LOG_2PI)
+    y0, y1, y2 = y.tolist()
+    (a, b, c), (d, e, f), (g, h, i) = s_inv.tolist()
+    quad = y0 * (a * y0 + b * y1 + c * y2) + y1 * (d * y0 + e * y1 + f * y2) + y2 * (g * y0 + h * y1 + i * y2)
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return -0.5 * (quad - math.log(det) + 3.0 * _LOG_2PI)
+
+
 def sinc_and_derivative(a: float) -> tuple[float, float]:
     """``s(a) = sin(a)/a`` and ``s'(a) = (a cos a - sin a)/a^2``, accurate to rounding near a = 0."""
     if abs(a) < _SERIES_BELOW:
@@ -175,14 +191,12 @@ class CoordinatedTurnModel(PlanarModel):
         return self.update_likelihood(s, pos_ne_m, heading_rad)[0]
 
     def update_likelihood(self, s: FilterState, pos_ne_m: Array, heading_rad: float) -> tuple[FilterState, float]:
-        """Update, and the log-likelihood of the sample under the predicted state."""
+        """Update, and the log-likelihood of the sample under the predicted state (:func:`gaussian_loglik`)."""
         x = s[0]
-        z = np.array([pos_ne_m[0], pos_ne_m[1], wrapped_heading_measurement(heading_rad, x[2])])
+        z = np.array([pos_ne_m[0], pos_ne_m[1], wrapped_heading_measurement(heading_rad, float(x[2]))])
         x, P, y, s_inv = kf_update_leading_innovation(x, s[1], z, self.R)
         x[2] = wrap_angle_rad(x[2])
-        log_det_s_inv = float(np.linalg.slogdet(s_inv)[1])  # S is SPD: det > 0; slogdet cannot underflow
-        loglik = -0.5 * (float(y @ s_inv @ y) - log_det_s_inv + 3.0 * _LOG_2PI)
-        return (x, P), loglik
+        return (x, P), gaussian_loglik(y, s_inv)
 
     def update_reported(self, s: FilterState, pos_ne_m: Array, heading_rad: float, rep: Reported) -> FilterState:
         return self.update_reported_likelihood(s, pos_ne_m, heading_rad, rep)[0]
@@ -224,9 +238,7 @@ class CoordinatedTurnModel(PlanarModel):
         yv = np.array(y)
         x_new, p_new, s_inv = kf_update_linearised(x, P, yv, np.array(rows), np.diag(var))
         x_new[2] = wrap_angle_rad(x_new[2])
-        log_det_s_inv = float(np.linalg.slogdet(s_inv)[1])
-        loglik = -0.5 * (float(yv @ s_inv @ yv) - log_det_s_inv + len(y) * _LOG_2PI)
-        return (x_new, p_new), loglik
+        return (x_new, p_new), gaussian_loglik(yv, s_inv)
 
     def translate(self, s: FilterState, d_ne_m: Array) -> FilterState:
         return translate_state(s, d_ne_m)
@@ -286,11 +298,12 @@ class InteractingCTModel(PlanarModel):
         self.mu0 = np.array(self._tau) / sum(self._tau)  # stationary distribution of the chain
         self._last: tuple[IMMState | None, PlanarReadout | None] = (None, None)
 
-    def transition_matrix(self, delta_s: float) -> Array:
-        """Markov switching probabilities ``pi[i, j]`` = P(model j now | model i at the last sample)."""
-        p_c = 1.0 - math.exp(-delta_s / self._tau[0])
-        p_m = 1.0 - math.exp(-delta_s / self._tau[1])
-        return np.array([[1.0 - p_c, p_c], [p_m, 1.0 - p_m]])
+    def switch_probabilities(self, delta_s: float) -> tuple[float, float]:
+        """``(p_c, p_m)``: P(manoeuvre now | cruise at the last sample) and P(cruise now | manoeuvre then).
+
+        The Markov switching matrix is ``pi = [[1 - p_c, p_c], [p_m, 1 - p_m]]``.
+        """
+        return 1.0 - math.exp(-delta_s / self._tau[0]), 1.0 - math.exp(-delta_s / self._tau[1])
 
     def initial(self, pos_ne_m: Array, heading_rad: float) -> IMMState:
         f = self.models[0].initial(pos_ne_m, heading_rad)
@@ -308,23 +321,29 @@ class InteractingCTModel(PlanarModel):
         return self._imm_update(s, pos_ne_m, heading_rad, rep)
 
     def _imm_update(self, s: IMMState, pos_ne_m: Array, heading_rad: float, rep: Reported | None) -> IMMState:
-        pi = self.transition_matrix(s.since_update_s)
-        mu = np.maximum(s.mu, _MU_FLOOR)  # no model is ever ruled out: no lock-out, and c > 0 below
-        mu = mu / mu.sum()
-        c = mu @ pi  # predicted model probabilities
+        """Mix, update each model, reweight by the likelihoods (on floats: two models)."""
+        p_c, p_m = self.switch_probabilities(s.since_update_s)
+        mu0, mu1 = max(float(s.mu[0]), _MU_FLOOR), max(float(s.mu[1]), _MU_FLOOR)  # no model is ever ruled out
+        total = mu0 + mu1
+        mu0, mu1 = mu0 / total, mu1 / total
+        c0, c1 = mu0 * (1.0 - p_c) + mu1 * p_m, mu0 * p_c + mu1 * (1.0 - p_m)  # predicted probabilities (> 0)
         f0, f1 = s.filters
-        mixed = (
-            mix_two(f0, f1, float(pi[0, 0] * mu[0] / c[0]), float(f0[0][2])),
-            mix_two(f0, f1, float(pi[0, 1] * mu[0] / c[1]), float(f1[0][2])),
-        )
+        m0, m1 = self.models
+        g0 = mix_two(f0, f1, (1.0 - p_c) * mu0 / c0, float(f0[0][2]))
+        g1 = mix_two(f0, f1, p_c * mu0 / c1, float(f1[0][2]))
         if rep is None:  # the pose sample
-            (g0, l0), (g1, l1) = (m.update_likelihood(f, pos_ne_m, heading_rad) for m, f in zip(self.models, mixed))
+            (g0, l0), (g1, l1) = (
+                m0.update_likelihood(g0, pos_ne_m, heading_rad), m1.update_likelihood(g1, pos_ne_m, heading_rad)
+            )
         else:
             (g0, l0), (g1, l1) = (
-                m.update_reported_likelihood(f, pos_ne_m, heading_rad, rep) for m, f in zip(self.models, mixed)
+                m0.update_reported_likelihood(g0, pos_ne_m, heading_rad, rep),
+                m1.update_reported_likelihood(g1, pos_ne_m, heading_rad, rep),
             )
-        w = c * np.exp(np.array([l0, l1]) - max(l0, l1))  # the likelier model's factor is 1: w.sum() > 0
-        return IMMState((g0, g1), w / w.sum(), 0.0)
+        top = max(l0, l1)
+        w0, w1 = c0 * math.exp(l0 - top), c1 * math.exp(l1 - top)  # the likelier model's factor is 1: w0 + w1 > 0
+        total = w0 + w1
+        return IMMState((g0, g1), np.array([w0 / total, w1 / total]), 0.0)
 
     def translate(self, s: IMMState, d_ne_m: Array) -> IMMState:
         m0, m1 = self.models

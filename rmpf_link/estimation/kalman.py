@@ -37,7 +37,7 @@ _H_CACHE: dict[tuple[int, int], Array] = {}
 
 
 def leading_h(m: int, n: int) -> Array:
-    """H = [I_m 0] (m x n): a measurement of the leading ``m`` states."""
+    """H = [I_m 0] (m x n): a measurement of the leading ``m`` states (cached: do not modify)."""
     h = _H_CACHE.get((m, n))
     if h is None:
         h = _H_CACHE[(m, n)] = np.eye(m, n)
@@ -57,14 +57,18 @@ def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tupl
     ``H P H^T = P[:m, :m]``, ``P H^T = P[:, :m]``, ``K H = [K 0]`` (the products by H only add
     zeros, so the values are the same); the Joseph form is unchanged.
     """
+    n = x.shape[0]
     m = z.shape[0]
     y = z - x[:m]
     s_inv = np.linalg.inv(P[:m, :m] + R)
     K = P[:, :m] @ s_inv
-    i_kh = np.eye(x.shape[0])
+    i_kh = leading_h(n, n).copy()  # I, then I - K H
     i_kh[:, :m] -= K
-    p_new = i_kh @ P @ i_kh.T + K @ R @ K.T
-    return x + K @ y, 0.5 * (p_new + p_new.T), y, s_inv
+    p_new = i_kh @ P @ i_kh.T
+    p_new += K @ R @ K.T  # in place: the same sums without the temporaries
+    p_new += p_new.T
+    p_new *= 0.5
+    return x + K @ y, p_new, y, s_inv
 
 
 def kf_update_linearised(x: Array, P: Array, y: Array, H: Array, R: Array) -> tuple[Array, Array, Array]:

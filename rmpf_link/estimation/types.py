@@ -69,8 +69,8 @@ class TargetMeasurement:
         return (
             math.isfinite(self.t_s)
             and math.isfinite(self.heading_rad)
-            and bool(np.all(np.isfinite(self.pos_ned_m)))
-            and (self.vel_ne_m_s is None or bool(np.all(np.isfinite(self.vel_ne_m_s))))
+            and all(map(math.isfinite, self.pos_ned_m.tolist()))
+            and (self.vel_ne_m_s is None or all(map(math.isfinite, self.vel_ne_m_s.tolist())))
             and (self.yaw_rate_rad_s is None or math.isfinite(self.yaw_rate_rad_s))
         )
 

@@ -98,12 +98,12 @@ class TargetIntake:
     _source: int | None = None
     _last_t: float = -math.inf
     _last_seq: int | None = None
-    _last_pos: np.ndarray | None = None
+    _last_ne_m: tuple[float, float] | None = None  # the last accepted position (north, east): the gate's reference
 
     def shift_reference(self, d_ned_m: np.ndarray) -> None:
         """The feed now measures a point ``d_ned_m`` from the old one (an AIS antenna -> hull centre): gate from there."""
-        if self._last_pos is not None:
-            self._last_pos = self._last_pos + np.resize(np.asarray(d_ned_m, dtype=float), self._last_pos.shape)
+        if self._last_ne_m is not None:
+            self._last_ne_m = (self._last_ne_m[0] + float(d_ned_m[0]), self._last_ne_m[1] + float(d_ned_m[1]))
 
     @property
     def rejected_total(self) -> int:
@@ -146,18 +146,22 @@ class TargetIntake:
             if self.origin is None:
                 return self._reject("no_origin", "WGS84 sample before the autopilot's EKF origin is known", age)
             pos = wgs84_to_ned(sample.pos[0], sample.pos[1], sample.pos[2], self.origin)
+            north, east = float(pos[0]), float(pos[1])
         else:
             pos = np.asarray(sample.pos, dtype=float)
-        if self._last_pos is not None:
+            north, east = float(sample.pos[0]), float(sample.pos[1])
+        last = self._last_ne_m
+        if last is not None:
             dt = t_mono - self._last_t
-            jump = float(np.linalg.norm(pos[:2] - self._last_pos[:2]))
+            dn, de = north - last[0], east - last[1]
+            jump = math.sqrt(dn * dn + de * de)
             allowed = self.params.max_target_speed_m_s * dt + self.params.gate_margin_m
             if jump > allowed:
                 return self._reject("implausible_jump", f"moved {jump:.1f} m in {dt:.2f} s (gate {allowed:.1f} m)", age)
         if self.sequenced and self._last_seq is not None and sample.seq > self._last_seq + 1:
             self.lost_seq += sample.seq - self._last_seq - 1
         self._source = sample.source_id
-        self._last_t, self._last_seq, self._last_pos = t_mono, sample.seq, pos
+        self._last_t, self._last_seq, self._last_ne_m = t_mono, sample.seq, (north, east)
         self.accepted += 1
         vel = sample.vel_ned_m_s
         meas = TargetMeasurement(
