@@ -138,8 +138,8 @@ def test_each_numpy_step_equals_filterpys_step_on_the_paper_sequence(paper_calls
             _same(got, want)
             got_i = kf_update_leading_innovation(s[0], s[1], z, model.R)
             want_i = fp_kf_update_leading_innovation(s[0], s[1], z, model.R)
-            for g, w in zip(got_i, want_i):
-                np.testing.assert_allclose(g, w, rtol=0, atol=TOL)
+            for g, w in zip(got_i, want_i):  # S^-1 reaches ~4.5e3 here, where 1e-12 absolute is an ulp: relative as well
+                np.testing.assert_allclose(g, w, rtol=TOL, atol=TOL)
             s = model.update(s, arg.pos_ned_m[:2], arg.heading_rad)
 
 
