@@ -94,8 +94,8 @@ def test_garbage_into_the_daemons_imc_port(tmp_path):
             for k in range(N_DATAGRAMS):
                 s.sendto(_garbage(rng, seeds), ("127.0.0.1", port))
                 sent += 1
-                if k % 100 == 99:  # let the daemon drain (it reads every 50 ms; its socket buffer would drop the rest)
-                    d.wait_line("never", 0.015)
+                if k % 100 == 99:  # let the daemon drain (it reads once a tick, 100 ms; its socket buffer would drop the rest)
+                    d.wait_line("never", 0.03)
         assert d.p.poll() is None, d.err[-20:]
     finally:
         rc = d.stop()
