@@ -58,8 +58,8 @@ from rmpf_link.mavlink.autopilot_client import (
     SEVERITY_WARNING,
     AutopilotClient,
     Message,
-    describe_request,
 )
+from rmpf_link.mavlink.gcs_messages import describe_request
 from rmpf_link.model.poses import VehiclePose
 from rmpf_link.safety import failsafe
 from rmpf_link.safety.states import STREAMING_STATES, State

@@ -1,7 +1,7 @@
 """The companion side of the MAVLink 2 link to an autopilot, sans-IO.
 
 Message objects in (:meth:`AutopilotClient.on_message`), message objects out (``poll``,
-``setpoint``, ``statustext``, ``named_values``); the shell packs and sends them. It never
+``setpoint``, ``statustexts``, ``named_values``; the pure builders in :mod:`rmpf_link.mavlink.gcs_messages`); the shell packs and sends them. It never
 opens a socket or reads a clock: every call takes ``now_s`` (the daemon's monotonic clock).
 
 Conventions (docs/sitl.md, docs/deployment.md):
@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from pymavlink.dialects.v20 import development as mav_development
 
 from rmpf_link.config import AutopilotLinkConfig
+from rmpf_link.mavlink.gcs_messages import c_string, statustext_messages
 from rmpf_link.mavlink.setpoints import PositionReference, setpoint_fields, velocity_frame, velocity_mask
 from rmpf_link.model.geodesy import GeoOrigin
 from rmpf_link.model.geometry import Array, rot2, rot3_from_euler
@@ -48,7 +49,6 @@ ORIGIN_REQUEST_PERIOD_S = 2.0
 ARM_MAGIC_FORCE = 21196
 PARAM_RETRY_S = 2.0  # unanswered PARAM_REQUEST_READs are resent this often ...
 PARAM_TIMEOUT_S = 10.0  # ... until this long after the first (names the autopilot does not have get no answer)
-STATUSTEXT_BYTES = 50
 TEXTS_KEPT = 20  # the autopilot's last STATUSTEXTs
 EVIDENCE_RATE_US = 1_000_000.0  # EKF_STATUS_REPORT, SYS_STATUS, CURRENT_MODE at 1 Hz ...
 EVIDENCE_STALE_S = 3.0  # ... requested when not heard for this long (every STREAM_REQUEST_PERIOD_S) ...
@@ -201,12 +201,12 @@ class AutopilotClient:
         self.view.acks[int(msg.command)] = int(msg.result)
 
     def _param(self, msg: Message, now_s: float) -> None:
-        self.view.params[_text(msg.param_id)] = float(msg.param_value)
+        self.view.params[c_string(msg.param_id)] = float(msg.param_value)
 
     def _statustext(self, msg: Message, now_s: float) -> None:
         if msg.get_srcComponent() == self.cfg.target_component:  # the autopilot's own, not a companion's
             texts = self.view.texts
-            texts.append((now_s, int(msg.severity), _text(msg.text)))
+            texts.append((now_s, int(msg.severity), c_string(msg.text)))
             del texts[:-TEXTS_KEPT]
 
     def _ekf_report(self, msg: Message, now_s: float) -> None:
@@ -392,20 +392,13 @@ class AutopilotClient:
         )
 
     def statustexts(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> list[mav.MAVLink_statustext_message]:
-        """STATUSTEXT for ``text``: one message up to 50 bytes, else MAVLink 2 chunks.
-
-        Chunks share a non-zero ``id`` and count ``chunk_seq`` from 0; the last is shorter than
-        50 bytes (zero-padded: an empty one follows a text of a multiple of 50 bytes), so a ground
-        station reassembles the whole reason instead of showing its first 50 bytes.
-        """
-        data = text.encode("utf-8")
-        if len(data) <= STATUSTEXT_BYTES:
-            return [mav.MAVLink_statustext_message(severity, data)]
-        self._statustext_id = self._statustext_id % 0xFFFF + 1
-        chunks = [data[i : i + STATUSTEXT_BYTES] for i in range(0, len(data), STATUSTEXT_BYTES)]
-        if len(chunks[-1]) == STATUSTEXT_BYTES:
-            chunks.append(b"")
-        return [mav.MAVLink_statustext_message(severity, c, self._statustext_id, k) for k, c in enumerate(chunks)]
+        """STATUSTEXT for ``text`` (:func:`~rmpf_link.mavlink.gcs_messages.statustext_messages`): a chunked text takes
+        the next chunk id."""
+        chunk_id = self._statustext_id % 0xFFFF + 1
+        msgs = statustext_messages(text, severity, chunk_id)
+        if len(msgs) > 1:
+            self._statustext_id = chunk_id
+        return msgs
 
     def named_values(self, now_s: float, values: dict[str, float]) -> list[mav.MAVLink_named_value_float_message]:
         """NAMED_VALUE_FLOAT (names up to 10 characters) for the ground station's graphs."""
@@ -434,18 +427,3 @@ _READERS: dict[str, Callable[[AutopilotClient, Message, float], None]] = {
 # their message ids (pymavlink's own table, CURRENT_MODE added above): the autopilot's other messages change nothing here
 MESSAGES_READ = frozenset(i for i, cls in mav.mavlink_map.items() if cls.msgname in _READERS)
 
-
-def describe_request(msg: Message) -> str:
-    """A short name for a message the client built, for log lines: ``arm``, ``mode N`` or the message type."""
-    if msg.get_type() == "COMMAND_LONG":
-        if msg.command == mav.MAV_CMD_COMPONENT_ARM_DISARM:
-            return "arm"
-        if msg.command == mav.MAV_CMD_DO_SET_MODE:
-            return f"mode {int(msg.param2)}"
-    return msg.get_type()
-
-
-def _text(raw: object) -> str:
-    if isinstance(raw, bytes):
-        return raw.split(b"\0", 1)[0].decode("utf-8", "replace")
-    return str(raw).split("\0", 1)[0]

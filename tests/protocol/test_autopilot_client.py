@@ -11,6 +11,7 @@ from rmpf_link.config import AutopilotLinkConfig
 from rmpf_link.model.poses import VehiclePose
 from rmpf_link.model.geometry import rot2
 from rmpf_link.mavlink.autopilot_client import AutopilotClient
+from rmpf_link.mavlink.gcs_messages import c_string
 from rmpf_link.mavlink.setpoints import POSITION_REF_LEASH_M, TYPE_MASK_POS_VEL_YAWRATE, TYPE_MASK_VEL_YAWRATE, PositionReference
 
 
@@ -178,3 +179,17 @@ def test_px4_in_3d_integrates_every_axis_and_the_boat_gets_velocity_only():
     boat.on_message(heartbeat(autopilot=mav.MAV_AUTOPILOT_PX4), 0.0)
     sp = boat.setpoint(np.array([1.0, 0.0]), VehiclePose(np.array([4.0, 4.0]), rot2(0.0)), 1.0)
     assert (sp.type_mask, sp.x, sp.y) == (TYPE_MASK_VEL_YAWRATE, 0.0, 0.0)  # a boat is not sent a position
+
+
+def test_a_long_statustext_goes_in_chunks_that_share_a_new_id_and_a_short_one_whole():
+    """STATUSTEXT: up to 50 bytes one message (id 0); longer, 50-byte chunks with the client's next id, chunk_seq from 0,
+    an empty chunk after a multiple of 50 bytes."""
+    c = AutopilotClient(AutopilotLinkConfig())
+    (short,) = c.statustexts("engaged", mav.MAV_SEVERITY_INFO)
+    assert c_string(short.text) == "engaged" and short.id == 0
+    first = c.statustexts("x" * 120, mav.MAV_SEVERITY_WARNING)
+    assert [len(m.text) for m in first] == [50, 50, 20] and [m.chunk_seq for m in first] == [0, 1, 2]
+    assert {m.id for m in first} == {1} and all(m.severity == mav.MAV_SEVERITY_WARNING for m in first)
+    c.statustexts("short again")  # a whole message takes no id
+    second = c.statustexts("y" * 100)
+    assert [len(m.text) for m in second] == [50, 50, 0] and {m.id for m in second} == {2}
