@@ -195,10 +195,6 @@ class Vehicle:
         rmax = pp.yaw_rate_max_rad_s
         inv_tau_v, inv_tau_r, inv_v_full, a_max = self._inv_tau_v, self._inv_tau_r, self._inv_v_full, self._authority_max
         unicycle_like = self.planar and not self._ackermann
-        # the plant's command saturated once per new value: compared by identity, as the autopilot hands the
-        # same float objects on while its setpoint holds (any other object, even an equal one, is saturated again)
-        commanded: tuple[object, object] = (None, None)
-        saturated = (0.0, 0.0)
         stamp = not self.imc  # IMC messages carry their time in the header already
         for _ in range(n_steps):
             t = self.t_s
@@ -210,11 +206,9 @@ class Vehicle:
                 out.extend(events)
             d = sample(t, dt, ap.armed or when_disarmed)
             if unicycle_like:
-                v_c, r_c = act.speed_m_s, act.yaw_rate_rad_s
-                if v_c is not commanded[0] or r_c is not commanded[1]:
-                    commanded, saturated = (v_c, r_c), (saturate_speed(pp, v_c), clip(r_c, -rmax, rmax))
                 self._n, self._e, psi, self._v, self._r = planar_rk4(
-                    self._n, self._e, self._psi, self._v, self._r, saturated[0], saturated[1],
+                    self._n, self._e, self._psi, self._v, self._r,
+                    saturate_speed(pp, act.speed_m_s), clip(act.yaw_rate_rad_s, -rmax, rmax),
                     d[0], d[1], d[3], dt, inv_tau_v, inv_tau_r, inv_v_full, a_max,
                 )  # fmt: skip
                 self._psi = wrap_angle_rad(psi)
