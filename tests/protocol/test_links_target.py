@@ -42,6 +42,17 @@ def publish_until_received(pub, payload: bytes, q: DatumQueue) -> TargetDatum:
     raise AssertionError("nothing received before the deadline")
 
 
+def eventually(predicate, deadline_s: float = DEADLINE_S) -> bool:
+    """Poll ``predicate`` until it holds or the deadline passes (for state another thread updates)."""
+    pause = threading.Event()
+    deadline = time.monotonic() + deadline_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        pause.wait(0.01)
+    return True
+
+
 # ----------------------------------------------------------------------------- URIs
 
 
@@ -385,7 +396,8 @@ def test_zenoh_peer_end_to_end():
         d = publish_until_received(pub, encode_sample(sample(), KEY), q)
         assert d.transport == "zenoh" and d.sender == "test/pose"
         assert decode_sample(d.wire, KEY) == sample()  # type: ignore[arg-type]
-        assert pub.has_subscribers and pub.stats()["has_subscribers"]
+        # Zenoh updates the publisher's matching status on its own thread: it may lag the first delivery
+        assert eventually(lambda: pub.has_subscribers) and pub.stats()["has_subscribers"]
     finally:
         sub.close()
         pub.close()
