@@ -179,9 +179,13 @@ def test_live_server_is_read_only_advertises_every_topic_and_sends_in_order(tmp_
         outs = outputs(20)
         for k, o in enumerate(outs):
             v.on_tick(o, 2e4 + k)
-        assert wait_for(lambda: len(client.times("/vehicle/fix")) >= 20, 5.0, poll_s=0.05)
-        stamps = [ns for topic, ns, _ in client.received if topic == "/vehicle/fix" and ns != ANCHOR.ns(400.0)]
-        assert stamps == [ANCHOR.ns(o.record["t"]) for o in outs]
+        probe_ns = ANCHOR.ns(400.0)
+
+        def stamps() -> list[int]:  # a probe sent before the clear may still arrive after it: not counted
+            return [ns for topic, ns, _ in list(client.received) if topic == "/vehicle/fix" and ns != probe_ns]
+
+        assert wait_for(lambda: len(stamps()) >= 20, 5.0, poll_s=0.05)
+        assert stamps() == [ANCHOR.ns(o.record["t"]) for o in outs]
     finally:
         if client is not None:
             client.close()
