@@ -47,6 +47,7 @@ from rmpf_link.config import Config
 from rmpf_link.control.factory import path_from_config
 from rmpf_link.control.kinematics import path_second_derivative
 from rmpf_link.control.params import LawParams
+from rmpf_link.control.team_packing import packing_problem
 from rmpf_link.model.geometry import skew
 from rmpf_link.model.paths import Path
 
@@ -239,8 +240,10 @@ def problem_texts(cfg: Config, f: Feasibility) -> list[str]:
 
 
 def check_config(cfg: Config, source: str = "<config>") -> list[ChannelReport]:
-    """Evaluate the reports for a whole :class:`~rmpf_link.config.Config`; warn on channels that cannot hold."""
+    """Evaluate the reports for a whole :class:`~rmpf_link.config.Config`; warn on channels that cannot hold and on a
+    team too tight to form where its members must turn round (:mod:`rmpf_link.control.team_packing`)."""
     f = assess(cfg)
-    for text in problem_texts(cfg, f):
+    packing = packing_problem(cfg)
+    for text in [*problem_texts(cfg, f), *([packing] if packing is not None else [])]:
         warnings.warn(f"{source}: {text}", FeasibilityWarning, stacklevel=2)
     return list(f.reports)  # a copy: the cached assessment stays as it was

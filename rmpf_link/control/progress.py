@@ -54,6 +54,7 @@ from typing import Any, Literal
 from rmpf_link.config import Config
 from rmpf_link.control.feasibility import Feasibility, assess, problem_texts
 from rmpf_link.control.params import LawParams
+from rmpf_link.control.team_packing import packing_problem
 
 
 CONVERGED_BOUNDARY_LAYERS = 2.0  # (P-2): k_near once e_bar <= 2 eps_w ...
@@ -147,6 +148,9 @@ def plan(cfg: Config, coordination_max_m_s: float = 0.0) -> Progress:
         else:
             gd = lowered
             notes.append(("warning", f"gamma_dot_d lowered from {c.gamma_dot_d_m_s:g} to {gd:.3g} m/s (controller.lower_gamma_dot_d)"))
+    packing = packing_problem(cfg)  # (T-12): a team too tight to form where its members must turn round
+    if packing is not None:
+        notes.append(("warning", packing))
     near = None if c.progress == "paper" else steady_k_eta(c.k_eta, gd, c.g_err, gd)
     if near is not None and near < c.k_eta:
         notes.append(("info", f"k_eta {near:.3g} once converged within {CONVERGED_BOUNDARY_LAYERS * c.boundary_layer_m:g} m "
