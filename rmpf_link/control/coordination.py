@@ -28,6 +28,9 @@ of it along the path (wrap_L(gamma_j - gamma_i) > 0) slows its path point,
 y = clip((d - d_min) / d_min, 0, 1), stopping it at the minimum separation d_min; but never
 below the rate at which its path point still moves ahead at the vehicle's steerage speed
 (T-4'): a vehicle that cannot slow further would overrun the path point and turn back for it.
+Where (T-4') binds (the team changes the rate), the tracking term g_err of (T-3) is bounded to
+keep the path point there too, once the vehicle is near it ((P-1') of
+:mod:`rmpf_link.control.progress`, with g_low = max(0, gamma_dot_s): ``least_rate_m_s``).
 """
 
 from __future__ import annotations
@@ -73,6 +76,7 @@ class Coordination:
     correction_m_s: float  # c_i
     yield_factor: float  # y_i
     spacing_error_m: float  # e_i of (T-1) / (T-1') (gamma units)
+    least_rate_m_s: float = -math.inf  # gamma_dot_s of (T-4') where it binds (the team changed the rate), else -inf: (P-1')
 
 
 def spacing_error(
@@ -107,7 +111,8 @@ def coordinate(
     vehicle that can stop). Wherever the team changes the rate (c_i != 0 or y_i < 1), the nominal
     rate is at least that: neither the consensus nor the yield leaves a path point its vehicle
     cannot follow. ``yield_factor`` is the factor applied to gamma_dot_d + c_i (above 1 where the
-    floor raised it).
+    floor raised it); ``least_rate_m_s`` is that floor where it applies (-inf elsewhere), which
+    (P-1') keeps gamma_dot itself above once the vehicle is near its path point.
     """
     e = spacing_error(gamma, offsets, index, neighbours, period)
     c = -max(-max_rate_m_s, min(max_rate_m_s, gain_1_s * e)) if gain_1_s > 0.0 else 0.0
@@ -118,9 +123,8 @@ def coordinate(
             y = min(y, max(0.0, min(1.0, (n.distance_m - d_min) / d_min)))
     free = gamma_dot_d + c  # > 0: c_max < gamma_dot_d
     nominal = y * free
-    if (y < 1.0 or c != 0.0) and nominal < yield_floor_m_s:  # (T-4')
-        nominal = yield_floor_m_s
-    return Coordination(nominal, c, nominal / free, e)
+    least = yield_floor_m_s if (y < 1.0 or c != 0.0) else -math.inf  # (T-4') binds where the team changes the rate
+    return Coordination(max(nominal, least), c, max(nominal, least) / free, e, least)
 
 
 def steerage_rate_m_s(

@@ -14,7 +14,18 @@ that is behind. Near the path the daemon uses
 
 the largest gain for which gamma_dot >= g_min - k_near >= 0 whatever eta is: g_min is the tick's
 nominal rate, gamma_dot_d alone, the coordinated y (gamma_dot_d + c) of a team member
-(docs/team.md), so a member that hears nobody flies exactly as a lone daemon. Far from the path it keeps the paper's
+(docs/team.md), so a member that hears nobody flies exactly as a lone daemon. A team member whose
+vehicle needs way on has a least rate of its own where the team sets its rate: g_low = max(0, gamma_dot_s)
+with gamma_dot_s the steerage rate of (T-4') (docs/team.md, "Separation"), and
+
+    k_near = min(k_eta, g_min - g_low)             (sat)                              (P-1')
+    k_near = min(k_eta, (g_min - g_low) / (2 gamma_dot_d))   (smooth dead zone)
+
+so that gamma_dot >= g_low near the path: (P-1) is (P-1') with g_low = 0. Without it the tracking
+term took back what (T-4') gave: with gamma_dot allowed down to 0 where the frame carries the path
+point backwards, (J-1) (:mod:`rmpf_link.control.approach`) found the command of a boat *facing
+backwards* at its steerage speed feasible with gamma_dot ~ 0, and the boat followed its stopped
+point backwards, on it (MPF error 0.1 m), for up to 105 s (docs/team.md, "Separation"). Far from the path it keeps the paper's
 gain, which lets p_d come back to a vehicle that overshot it (a rudder boat circling after a
 pass, the start of a run). "Converged" is judged on e_bar, ||e_v|| low-passed with a time
 constant T_c = ``CONVERGENCE_TIME_CONSTANT_S`` (10 s; reset at engagement, so a run starts
@@ -75,9 +86,12 @@ def unconverged_fraction(e_bar_m: float, boundary_layer_m: float) -> float:
     return min(max((e_bar_m - lo) / (hi - lo), 0.0), 1.0)
 
 
-def steady_k_eta(k_eta: float, gamma_dot_d_m_s: float, g_err: str, nominal_min_m_s: float) -> float:
-    """k_near of (P-1): the largest gain <= ``k_eta`` that keeps gamma_dot >= 0 for every eta."""
-    floor = max(0.0, nominal_min_m_s)
+def steady_k_eta(
+    k_eta: float, gamma_dot_d_m_s: float, g_err: str, nominal_min_m_s: float, least_rate_m_s: float = -math.inf
+) -> float:
+    """k_near of (P-1'): the largest gain <= ``k_eta`` that keeps gamma_dot >= g_low = max(0, ``least_rate_m_s``) for
+    every eta (0 where the nominal rate is not above g_low); ``least_rate_m_s`` -inf: (P-1), gamma_dot >= 0."""
+    floor = max(0.0, nominal_min_m_s - max(0.0, least_rate_m_s))
     if g_err == "sat":
         return min(k_eta, floor)
     return min(k_eta, floor / (2.0 * gamma_dot_d_m_s)) if gamma_dot_d_m_s > 0.0 else 0.0
@@ -96,15 +110,19 @@ class Progress:
     feasibility: Feasibility
     notes: tuple[tuple[Literal["info", "warning"], str], ...]
 
-    def k_eta_at(self, unconverged: float, nominal_m_s: float | None = None) -> float:
+    def k_eta_at(self, unconverged: float, nominal_m_s: float | None = None, least_rate_m_s: float = -math.inf) -> float:
         """k of (P-2) at the unconverged fraction s (k_eta throughout without the cap).
 
         ``nominal_m_s``: this tick's nominal rate (a team's coordination, docs/team.md; None:
-        gamma_dot_d), the g_min of (P-1) for this tick, so gamma_dot = nominal + g_err >= 0.
+        gamma_dot_d), the g_min of (P-1') for this tick, and ``least_rate_m_s`` its g_low (the
+        coordination's (T-4') floor where it binds), so gamma_dot = nominal + g_err >= max(0, g_low) once converged.
         """
         if self.k_eta_near is None:
             return self.k_eta
-        near = self.k_eta_near if nominal_m_s is None else steady_k_eta(self.k_eta, self.gamma_dot_d_m_s, self.g_err, nominal_m_s)
+        near = (
+            self.k_eta_near if nominal_m_s is None
+            else steady_k_eta(self.k_eta, self.gamma_dot_d_m_s, self.g_err, nominal_m_s, least_rate_m_s)
+        )  # fmt: skip
         return near + (self.k_eta - near) * unconverged
 
     @property

@@ -219,6 +219,7 @@ class Guidance:
 
         target = est.target_state(self.n)
         nominal = team_pos = None
+        least = -math.inf  # g_low of (P-1'), progress.py: the (T-4') floor where the team's coordination binds it
         if self.team is not None:  # the team's coordination of gamma_dot (docs/team.md); None: alone
             team_pos = target_frame_position_m(vehicle.pose.pos_ned_m, target)
             sep = self.separation
@@ -227,9 +228,10 @@ class Guidance:
                 now_s, self.controller.gamma, team_pos, self._yield_floor_m_s(target), (float(offset[0]), float(offset[1]))
             )  # fmt: skip
             nominal = coord.nominal_m_s if coord is not None else None
+            least = coord.least_rate_m_s if coord is not None else -math.inf
         law_dt = dt if self._engaged_at != now_s else 0.0
         unconverged = progress.unconverged_fraction(self._e_bar_m, self.params.boundary_layer_m)  # (P-2)
-        k_eta = self.progress.k_eta_at(unconverged, nominal)
+        k_eta = self.progress.k_eta_at(unconverged, nominal, least)
         if self.fully_actuated:
             step = self.controller.step(vehicle.pose, target, law_dt, nominal, k_eta)
         else:  # (J-1) of control/approach.py: the path rate that keeps (8) feasible (steady progress)

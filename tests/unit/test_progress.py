@@ -37,6 +37,35 @@ def test_the_steady_gain_never_runs_gamma_backwards(eta, k, gd, c_max, delta):
     assert k_dz <= k and gd - c + laws.g_err_smooth_dead_zone(eta, k_dz, gd, delta) >= -1e-12
 
 
+@settings(max_examples=300, deadline=None)
+@given(eta=st.floats(-1e3, 1e3), k=st.floats(0.0, 10.0), nominal=st.floats(0.0, 3.0), least=st.floats(-3.0, 3.0),
+       delta=st.floats(0.1, 5.0))  # fmt: skip
+def test_the_steady_gain_keeps_a_team_members_least_rate(eta, k, nominal, least, delta):
+    """(P-1'): gamma_dot = nominal + g_err >= max(0, g_low) for every eta wherever the nominal rate is at least that,
+    and the gain is the largest that does: g_err can take the nominal rate down to g_low, not below."""
+    gd, low = 1.0, max(0.0, least)
+    k_sat = progress.steady_k_eta(k, gd, "sat", nominal, least)
+    k_dz = progress.steady_k_eta(k, gd, "smooth_dead_zone", nominal, least)
+    assert 0.0 <= k_sat <= k and 0.0 <= k_dz <= k
+    if nominal >= low:
+        assert nominal + laws.g_err_sat(eta, k_sat) >= low - 1e-12
+        assert nominal + laws.g_err_smooth_dead_zone(eta, k_dz, gd, delta) >= low - 1e-12
+        assert k_sat == pytest.approx(min(k, nominal - low)) and k_dz == pytest.approx(min(k, (nominal - low) / (2.0 * gd)))
+    else:
+        assert k_sat == 0.0 == k_dz  # the nominal rate alone: nothing below it
+
+
+def test_the_least_rate_is_the_steerage_rate_above_zero_and_nothing_without_one():
+    """(P-1') closed form: a boat's point at nominal 1.5 m/s where (T-4') is 1.23 m/s keeps 0.27 of k_eta; (P-1) without."""
+    assert progress.steady_k_eta(4.0, 1.0, "sat", 1.5, 1.23) == pytest.approx(0.27)
+    assert progress.steady_k_eta(4.0, 1.0, "smooth_dead_zone", 1.5, 1.23) == pytest.approx(0.135)
+    assert progress.steady_k_eta(4.0, 1.0, "sat", 1.5, -0.7) == progress.steady_k_eta(4.0, 1.0, "sat", 1.5) == 1.5
+    assert progress.steady_k_eta(4.0, 1.0, "sat", 1.5, 1.5) == 0.0  # raised to the floor: the point runs at it
+    p = progress.plan(Config())
+    assert p.k_eta_at(0.0, 1.5, 1.23) == pytest.approx(0.27) and p.k_eta_at(0.5, 1.5, 1.23) == pytest.approx(2.135)
+    assert p.k_eta_at(0.0, 1.5) == 1.5 and p.k_eta_at(1.0, 1.5, 1.23) == 4.0  # far from the path: the paper's gain
+
+
 def test_the_defaults_fly_the_configured_gamma_dot_d_with_k_eta_capped_once_converged():
     p = progress.plan(Config())
     assert (p.gamma_dot_d_m_s, p.k_eta_near, p.k_eta) == (1.0, 1.0, 4.0)

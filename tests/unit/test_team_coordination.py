@@ -94,6 +94,10 @@ def test_the_team_never_slows_a_vehicle_that_needs_way_on_below_its_steerage_rat
     sped = coordinate(0.0, None, 0, [Neighbour(1, 60.0, 50.0), Neighbour(2, -1.0, 50.0)], L, 1.0, 0.5, 0.5, 5.0,
                       yield_floor_m_s=1.6)  # fmt: skip
     assert sped.correction_m_s == 0.5 and sped.nominal_m_s == pytest.approx(1.6)
+    # what (P-1') keeps gamma_dot above: the floor wherever the team changed the rate, nothing where it left it alone
+    assert (slowed.least_rate_m_s, sped.least_rate_m_s, c.least_rate_m_s) == (1.2, 1.6, 0.6)
+    assert free.least_rate_m_s == -math.inf
+    assert coordinate(0.0, None, 0, [Neighbour(1, 2.0, 50.0)], L, 1.0, 0.0, 0.5, 5.0).least_rate_m_s == -math.inf
 
 
 def test_steerage_rate_is_where_the_path_point_moves_ahead_at_the_steerage_speed():
