@@ -37,7 +37,7 @@ _H_CACHE: dict[tuple[int, int], Array] = {}
 
 
 def leading_h(m: int, n: int) -> Array:
-    """H = [I_m 0] (m x n): a measurement of the leading ``m`` states (cached: do not modify)."""
+    """H = [I_m 0] (m x n): a measurement of the leading ``m`` states."""
     h = _H_CACHE.get((m, n))
     if h is None:
         h = _H_CACHE[(m, n)] = np.eye(m, n)
@@ -54,21 +54,26 @@ def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tupl
     """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (for likelihoods).
 
     :func:`kf_update_linearised` with ``H = [I_m 0]`` written with slices: ``Hx = x[:m]``,
-    ``H P H^T = P[:m, :m]``, ``P H^T = P[:, :m]``, ``K H = [K 0]`` (the products by H only add
-    zeros, so the values are the same); the Joseph form is unchanged.
+    ``G = P H^T = P[:, :m]``, ``S = H P H^T + R = G[:m] + R``, and the Joseph form expanded,
+
+        (I - K H) P (I - K H)^T + K R K^T = P - K G^T - G K^T + K S K^T
+
+    (an identity for any ``K``, so it keeps the Joseph form's guarantees; the same values to rounding,
+    in fewer products than with ``I - K H``). ``np.dot``: the same product as ``@`` at less call cost.
     """
-    n = x.shape[0]
     m = z.shape[0]
     y = z - x[:m]
-    s_inv = np.linalg.inv(P[:m, :m] + R)
-    K = P[:, :m] @ s_inv
-    i_kh = leading_h(n, n).copy()  # I, then I - K H
-    i_kh[:, :m] -= K
-    p_new = i_kh @ P @ i_kh.T
-    p_new += K @ R @ K.T  # in place: the same sums without the temporaries
-    p_new += p_new.T
-    p_new *= 0.5
-    return x + K @ y, p_new, y, s_inv
+    G = P[:, :m]
+    S = G[:m] + R
+    s_inv = np.linalg.inv(S)
+    K = np.dot(G, s_inv)
+    KG = np.dot(K, G.T)
+    p_new = P - KG
+    p_new -= KG.T
+    p_new += np.dot(np.dot(K, S), K.T)
+    p_sym = p_new + p_new.T  # symmetrised: 0.5 (P + P^T) (not in place: no overlap check)
+    p_sym *= 0.5
+    return x + np.dot(K, y), p_sym, y, s_inv
 
 
 def kf_update_linearised(x: Array, P: Array, y: Array, H: Array, R: Array) -> tuple[Array, Array, Array]:
