@@ -195,7 +195,7 @@ class CoordinatedTurnModel(PlanarModel):
         x = s[0]
         z = np.array([pos_ne_m[0], pos_ne_m[1], wrapped_heading_measurement(heading_rad, float(x[2]))])
         x, P, y, s_inv = kf_update_leading_innovation(x, s[1], z, self.R)
-        x[2] = wrap_angle_rad(x[2])
+        x[2] = wrap_angle_rad(float(x[2]))  # on a float: the same value, without numpy scalar math
         return (x, P), gaussian_loglik(y, s_inv)
 
     def update_reported(self, s: FilterState, pos_ne_m: Array, heading_rad: float, rep: Reported) -> FilterState:
@@ -237,7 +237,7 @@ class CoordinatedTurnModel(PlanarModel):
             return s, 0.0
         yv = np.array(y)
         x_new, p_new, s_inv = kf_update_linearised(x, P, yv, np.array(rows), np.diag(var))
-        x_new[2] = wrap_angle_rad(x_new[2])
+        x_new[2] = wrap_angle_rad(float(x_new[2]))
         return (x_new, p_new), gaussian_loglik(yv, s_inv)
 
     def translate(self, s: FilterState, d_ne_m: Array) -> FilterState:

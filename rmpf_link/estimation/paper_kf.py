@@ -104,9 +104,9 @@ class PaperCVModel(PlanarModel):
 
     def update(self, s: FilterState, pos_ne_m: Array, heading_rad: float) -> FilterState:
         x = s[0]
-        z = np.array([pos_ne_m[0], pos_ne_m[1], wrapped_heading_measurement(heading_rad, x[2])])
+        z = np.array([pos_ne_m[0], pos_ne_m[1], wrapped_heading_measurement(heading_rad, float(x[2]))])
         x, P = kf_update_leading(x, s[1], z, self.R)
-        x[2] = wrap_angle_rad(x[2])
+        x[2] = wrap_angle_rad(float(x[2]))  # on a float: the same value, without numpy scalar math
         return x, P
 
     def update_reported(self, s: FilterState, pos_ne_m: Array, heading_rad: float, rep: Reported) -> FilterState:
@@ -140,7 +140,7 @@ class PaperCVModel(PlanarModel):
             return s
         H = np.eye(_N)[rows]
         x, P, _ = kf_update_linearised(x, P, np.array(z) - H @ x, H, np.diag(var))
-        x[2] = wrap_angle_rad(x[2])
+        x[2] = wrap_angle_rad(float(x[2]))
         return x, P
 
     def translate(self, s: FilterState, d_ne_m: Array) -> FilterState:
