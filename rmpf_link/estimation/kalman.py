@@ -45,7 +45,7 @@ def leading_h(m: int, n: int) -> Array:
 
 
 def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
-    """Update with a measurement of the leading ``len(z)`` states (H = [I 0]): :func:`kf_update_linearised`."""
+    """Update with the pose measurement, the leading 3 states (H = [I_3 0]): :func:`kf_update_linearised`."""
     x_new, p_new, _, _ = kf_update_leading_innovation(x, P, z, R)
     return x_new, p_new
 
@@ -53,19 +53,19 @@ def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
 def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tuple[Array, Array, Array, Array]:
     """:func:`kf_update_leading` also returning the innovation ``y = z - Hx`` and ``S^-1`` (for likelihoods).
 
-    :func:`kf_update_linearised` with ``H = [I_m 0]`` written with slices: ``Hx = x[:m]``,
-    ``G = P H^T = P[:, :m]``, ``S = H P H^T + R = G[:m] + R``, and the Joseph form expanded,
+    For the pose measurement (``z`` of 3: ``[x, y, psi]``). :func:`kf_update_linearised` with
+    ``H = [I_3 0]`` written with slices: ``Hx = x[:3]``, ``G = P H^T = P[:, :3]``,
+    ``S = H P H^T + R = G[:3] + R``, ``S^-1`` by :func:`inv_sym3`, and the Joseph form expanded,
 
         (I - K H) P (I - K H)^T + K R K^T = P - K G^T - G K^T + K S K^T
 
     (an identity for any ``K``, so it keeps the Joseph form's guarantees; the same values to rounding,
     in fewer products than with ``I - K H``). ``np.dot``: the same product as ``@`` at less call cost.
     """
-    m = z.shape[0]
-    y = z - x[:m]
-    G = P[:, :m]
-    S = G[:m] + R
-    s_inv = np.linalg.inv(S)
+    y = z - x[:3]
+    G = P[:, :3]
+    S = G[:3] + R
+    s_inv = inv_sym3(S)
     K = np.dot(G, s_inv)
     KG = np.dot(K, G.T)
     p_new = P - KG
@@ -74,6 +74,21 @@ def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tupl
     p_sym = p_new + p_new.T  # symmetrised: 0.5 (P + P^T) (not in place: no overlap check)
     p_sym *= 0.5
     return x + np.dot(K, y), p_sym, y, s_inv
+
+
+def inv_sym3(S: Array) -> Array:
+    """The inverse of a symmetric 3 x 3 matrix by cofactors, ``adj(S) / det S`` (symmetric by construction).
+
+    For the innovation covariance ``S = H P H^T + R`` (SPD: ``R`` > 0), on floats: ``np.linalg.inv``'s
+    checks, error state and LAPACK set-up cost several times the arithmetic, on every sample. The
+    forward error is of the order of ``cond(S) eps``, as LU's; only the upper triangle is read.
+    """
+    (a, b, c), (_, e, f), (_, _, i) = S.tolist()
+    A, B, C = e * i - f * f, c * f - b * i, b * f - c * e
+    r = 1.0 / (a * A + b * B + c * C)
+    bc_af = (b * c - a * f) * r
+    A, B, C = A * r, B * r, C * r
+    return np.array(((A, B, C), (B, (a * i - c * c) * r, bc_af), (C, bc_af, (a * e - b * b) * r)))
 
 
 def kf_update_linearised(x: Array, P: Array, y: Array, H: Array, R: Array) -> tuple[Array, Array, Array]:
