@@ -15,6 +15,7 @@ heartbeats, as Neptus does, so the vehicle sends it its EstimatedState and Vehic
 from __future__ import annotations
 
 import json
+import signal
 import time
 from pathlib import Path
 
@@ -94,7 +95,8 @@ def test_engages_converges_and_releases_on_stop(tmp_path, nodes):
         assert neptus.got("EstimatedState")
         neptus.pump(90.0)  # it converges in ~30 s; rms_last_60s is over the last minute
         t_stop = time.monotonic()
-        stack.daemon.stop()
+        stack.daemon.p.send_signal(signal.SIGTERM)  # not Proc.stop(): it waits for the exit, and the node would read
+        # the VehicleState only after the daemon's whole shutdown (summary, MCAP), stamping that instead of the release
         assert neptus.pump(3.0, until=neptus.mode_seen(VS_SERVICE, t_stop))
         t_service, _ = neptus.first(VS_SERVICE, t_stop)
         assert t_service - t_stop <= 1.0
