@@ -38,7 +38,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from typing import TYPE_CHECKING, Literal, NamedTuple
+
+if TYPE_CHECKING:
+    from rmpf_link.config import Config
 
 SteeringClass = Literal["rudder", "pivot", "holonomic"]
 
@@ -61,6 +64,13 @@ class ActuationParams:
     speed_min_m_s: float
     speed_max_m_s: float
     yaw_rate_max_rad_s: float
+
+    @classmethod
+    def from_config(cls, cfg: Config, steering: SteeringClass) -> ActuationParams:
+        """The ``vehicle`` section's steering figures and ``controller.limits`` for the class ``steering``."""
+        lim, v = cfg.controller.limits, cfg.vehicle
+        return cls(steering, v.full_authority_speed_m_s, v.steerage_speed_m_s, lim.speed_min_m_s, lim.speed_max_m_s,
+                   lim.yaw_rate_max_rad_s)  # fmt: skip
 
     @property
     def needs_way_on(self) -> bool:

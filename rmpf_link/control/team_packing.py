@@ -44,9 +44,7 @@ def packing_problem(cfg: Config) -> str | None:
         return None
     if steering not in ("rudder", "auto"):
         return None
-    lim, v = cfg.controller.limits, cfg.vehicle
-    p = ActuationParams("rudder", v.full_authority_speed_m_s, v.steerage_speed_m_s, lim.speed_min_m_s, lim.speed_max_m_s,
-                        lim.yaw_rate_max_rad_s)  # fmt: skip
+    p = ActuationParams.from_config(cfg, "rudder")
     spacing, rho = period / team.members, escape_radius_m(p)
     clearance = packing_clearance_m(rho, team.min_separation_m, team.separation_margin_m, team.event_threshold_m)
     if spacing >= clearance:

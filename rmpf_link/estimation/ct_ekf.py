@@ -66,6 +66,7 @@ from rmpf_link.estimation.kalman import (
     FilterState,
     kf_update_leading_innovation,
     kf_update_linearised,
+    symmetrised,
     translate_state,
     wrapped_heading_measurement,
 )
@@ -176,16 +177,14 @@ class CoordinatedTurnModel(PlanarModel):
         return x, self.P0
 
     def predict(self, s: FilterState, dt: float) -> FilterState:
-        """``x+ = f(x)``, ``P+ = sym(F P F^T + Q)`` with ``sym(A) = (A + A^T) / 2``.
+        """``x+ = f(x)``, ``P+ = sym(F P F^T + Q)`` (:func:`~rmpf_link.estimation.kalman.symmetrised`).
 
-        ``np.dot`` rather than ``@`` (the same BLAS product at half the call cost on 7 x 7), sums in place.
+        ``np.dot`` rather than ``@`` (the same BLAS product at half the call cost on 7 x 7), the sum in place.
         """
         x, F, Q = self.transition(s[0], dt)
         P = np.dot(np.dot(F, s[1]), F.T)
         P += Q
-        S = P + P.T
-        S *= 0.5
-        return x, S
+        return x, symmetrised(P)
 
     def update(self, s: FilterState, pos_ne_m: Array, heading_rad: float) -> FilterState:
         return self.update_likelihood(s, pos_ne_m, heading_rad)[0]
@@ -355,10 +354,7 @@ class InteractingCTModel(PlanarModel):
         w0 = float(s.mu[0])
         f0, f1 = s.filters
         x0, x1 = _aligned(f0, f1, self._reference_heading(s, w0))
-        P = _spread(f0[1], f1[1], w0, x0 - x1)  # mix_two's covariance (its mean is not read here)
-        S = P + P.T
-        S *= 0.5
-        out = self._combined(s, S)
+        out = self._combined(s, symmetrised(_spread(f0[1], f1[1], w0, x0 - x1)))  # mix_two's covariance only
         self._last = (s, out)
         return out
 

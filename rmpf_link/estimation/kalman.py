@@ -27,10 +27,17 @@ FilterState = tuple[Array, Array]
 """``(x, P)``; never modified in place once built (snapshots share these arrays)."""
 
 
+def symmetrised(A: Array) -> Array:
+    """``(A + A^T) / 2``: a covariance made exactly symmetric after a step's rounding (a new array;
+    the sum's element-wise halving in place, with no temporary for the product by 0.5)."""
+    S = A + A.T
+    S *= 0.5
+    return S
+
+
 def kf_predict(x: Array, P: Array, F: Array, Q: Array) -> FilterState:
     """x = F x, P = F P F^T + Q (symmetrised, so P stays exactly symmetric)."""
-    p_new = F @ P @ F.T + Q
-    return F @ x, 0.5 * (p_new + p_new.T)
+    return F @ x, symmetrised(F @ P @ F.T + Q)
 
 
 _H_CACHE: dict[tuple[int, int], Array] = {}
@@ -71,9 +78,7 @@ def kf_update_leading_innovation(x: Array, P: Array, z: Array, R: Array) -> tupl
     p_new = P - KG
     p_new -= KG.T
     p_new += np.dot(np.dot(K, S), K.T)
-    p_sym = p_new + p_new.T  # symmetrised: 0.5 (P + P^T) (not in place: no overlap check)
-    p_sym *= 0.5
-    return x + np.dot(K, y), p_sym, y, s_inv
+    return x + np.dot(K, y), symmetrised(p_new), y, s_inv
 
 
 def inv_sym3(S: Array) -> Array:
@@ -102,7 +107,7 @@ def kf_update_linearised(x: Array, P: Array, y: Array, H: Array, R: Array) -> tu
     K = P @ H.T @ s_inv
     i_kh = np.eye(x.shape[0]) - K @ H
     p_new = i_kh @ P @ i_kh.T + K @ R @ K.T
-    return x + K @ y, 0.5 * (p_new + p_new.T), s_inv
+    return x + K @ y, symmetrised(p_new), s_inv
 
 
 def translate_state(s: FilterState, d_ne_m: Array) -> FilterState:

@@ -94,7 +94,7 @@ class Guidance:
         self.heading_params = frame3d.HeadingParams(v.heading_gain_1_s, v.heading_hold_speed_m_s, cfg.controller.limits.yaw_rate_max_rad_s)
         self._heading_ref_rad: float | None = None
         self._turn_side = 0
-        self.actuation_params = self._actuation_params("rudder" if cfg.vehicle.steering == "auto" else cfg.vehicle.steering)
+        self.actuation_params = ActuationParams.from_config(cfg, "rudder" if cfg.vehicle.steering == "auto" else cfg.vehicle.steering)
         self.shaping = shaping_params(v.shaping, self.actuation_params.steering)
         self._set_law()
         self._separation = TeamSeparation(cfg.team, cfg.path.direction)
@@ -110,13 +110,6 @@ class Guidance:
         self.engaged_time_s = 0.0
 
     # ------------------------------------------------------------------ the vehicle
-    def _actuation_params(self, steering: SteeringClass) -> ActuationParams:
-        lim = self.cfg.controller.limits
-        v = self.cfg.vehicle
-        return ActuationParams(
-            steering, v.full_authority_speed_m_s, v.steerage_speed_m_s, lim.speed_min_m_s, lim.speed_max_m_s, lim.yaw_rate_max_rad_s
-        )
-
     @property
     def steering(self) -> SteeringClass:
         return self.actuation_params.steering
@@ -129,7 +122,7 @@ class Guidance:
     def set_steering(self, steering: SteeringClass) -> None:
         """The vehicle's steering class (identified by the engine, or configured): its actuation, shaping and law."""
         if steering != self.actuation_params.steering:
-            self.actuation_params = self._actuation_params(steering)
+            self.actuation_params = ActuationParams.from_config(self.cfg, steering)
             self.shaping = shaping_params(self.cfg.vehicle.shaping, steering)
             self._turn_side = 0
             self._set_law()
