@@ -143,7 +143,7 @@ team:
   topology: all
   neighbours: []
   min_separation_m: 5.0
-  separation_margin_m: 1.0
+  separation_margin_m: 2.0
   separation_lag_s: 1.0
   uri: zenoh://tcp/127.0.0.1:7463
   key_expr: rmpf/team

@@ -12,7 +12,7 @@ neighbours' company. Two neighbours in opposite turns keep their escape circles 
 event threshold the report error of (T-10)): two circles of radius rho whatever their headings,
 with the separation and margins between them. Below that, the separation filter (T-11) holds the
 members apart but acts in the formed team as well, and the team does not form (measured in lockstep
-with 20 boats on a 20 m circle about a 1 m/s target: 6.3 m apart against 10.2 m). Pure: the
+with 20 boats on a 20 m circle about a 1 m/s target: 6.3 m apart against 11.2 m). Pure: the
 configuration in, one plain-words line (or None) out; the daemon reports it at start-up and
 ``rmpf-link check-config`` prints it.
 """

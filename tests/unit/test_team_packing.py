@@ -28,7 +28,7 @@ def test_clearance_is_two_escape_circles_the_separation_and_the_margins():
 
 def test_twenty_boats_on_the_default_circle_at_the_papers_speed_are_too_tight():
     text = packing_problem(team(20))
-    clearance = 4.0 / 0.6 + 3.5
+    clearance = 4.0 / 0.6 + 4.5  # d_min 2 m, m_0 2 m, two event thresholds of 0.25 m
     assert text is not None
     assert f"{2.0 * math.pi * 20.0 / 20:.1f} m apart" in text and f"{clearance:.1f} m" in text
     assert f"at most {int(2.0 * math.pi * 20.0 // clearance)} members" in text
