@@ -60,9 +60,12 @@ def test_the_packed_start_is_the_bench_s_fleet_on_its_places():
     assert all(math.dist(p, E.TARGET_START_NED_M) == pytest.approx(cfg.path.radius_m) for p, _, _ in poses)
 
 
-def test_a_packed_team_of_20_never_comes_closer_than_its_separation():
-    """packed_20 over its start, where half the boats turn round in the crowd (the goal: from the first engagement)."""
-    r = E.run_case(E.PACKED, duration_s=150.0, settle_s=120.0)
+@pytest.mark.parametrize(("seed", "duration_s"), [(0, 150.0), (2, 60.0)])
+def test_a_packed_team_of_20_never_comes_closer_than_its_separation(seed, duration_s):
+    """packed_20 over its start, where half the boats turn round in the crowd (the goal: from the first engagement).
+    Seed 2: two boats that lose each other's reports at once for 3.8 s, 5 s after the engagement (1.21 m with the
+    earlier 1 m margin m_0, docs/team.md)."""
+    r = E.run_case(E.PACKED, seed=seed, duration_s=duration_s, settle_s=duration_s - 30.0)
     assert r["min_separation_m"] == 2.0 and all(r["engaged"])
     assert r["min_distance_m"] >= r["min_separation_m"]
 
