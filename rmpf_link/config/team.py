@@ -35,7 +35,7 @@ class TeamConfig:
     topology: Literal["all", "ring", "explicit"] = "all"  # ring/explicit: only those keys are subscribed (large teams)
     neighbours: tuple[int, ...] = ()  # topology explicit: this member's neighbours
     min_separation_m: float = 5.0  # the least distance between members: closer than 2x to one ahead, yield; the command never lets it shrink (0: off)
-    separation_margin_m: float = 2.0  # what the separation's barrier keeps beyond min_separation_m (currents, a turn wider than planned)
+    separation_margin_m: float = 2.0  # what the separation's barrier keeps beyond min_separation_m (currents, a wider turn, a mutual report blackout)
     separation_lag_s: float = 1.0  # how long the vehicle takes to follow a new speed or turn rate (the barrier brakes its escape over it)
     uri: str = "zenoh://tcp/127.0.0.1:7463"  # zenoh:// (peers; member 0 listens there) or zenoh+client:// (a router)
     key_expr: str = "rmpf/team"  # members publish on KEY/NAME/INDEX
