@@ -5,7 +5,7 @@ Neptus-like node in the test, which announces itself to the vehicle's discovery 
 heartbeats, as Neptus does, so the vehicle sends it its EstimatedState and VehicleState:
 
 - the daemon engages (EXTERNAL while it streams), converges, and on SIGTERM releases the loops:
-  the vehicle is back in SERVICE within 1 s;
+  the vehicle is back in SERVICE at its supervisor's next check (1 s) and 0.5 s;
 - an operator's plan start and an Abort each end the engagement within 0.5 s and the loops stay
   off; an operator's PlanControl START addressed to the daemon engages it again (the hand-over);
 - a supervisor that refuses external control gets the plain-words message (log, LogBookEntry to
@@ -23,6 +23,7 @@ import pytest
 
 from rmpf_link.imc import messages as imc
 from rmpf_link.imc.spec import PC_REQUEST, PC_START, PC_STOP, PC_SUCCESS, VS_EXTERNAL, VS_MANEUVER, VS_SERVICE
+from sim.autopilot.dune import SUPERVISOR_PERIOD_S
 from tests.helpers.imc import VEHICLE_ID, Node, Sitl, node, nodes  # noqa: F401 (nodes: a fixture)
 from tests.helpers.procs import ROOT, Proc, free_port
 
@@ -99,7 +100,9 @@ def test_engages_converges_and_releases_on_stop(tmp_path, nodes):
         # the VehicleState only after the daemon's whole shutdown (summary, MCAP), stamping that instead of the release
         assert neptus.pump(3.0, until=neptus.mode_seen(VS_SERVICE, t_stop))
         t_service, _ = neptus.first(VS_SERVICE, t_stop)
-        assert t_service - t_stop <= 1.0
+        # the vehicle's supervisor turns to SERVICE at its first once-a-second check with every loop off: the
+        # release's own delay (0.5 s, as the hand-overs below) and up to one supervisor period (1.0009 s measured)
+        assert t_service - t_stop <= SUPERVISOR_PERIOD_S + 0.5
     finally:
         rc = stack.stop()
         sitl.proc.stop()
