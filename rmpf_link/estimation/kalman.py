@@ -40,17 +40,6 @@ def kf_predict(x: Array, P: Array, F: Array, Q: Array) -> FilterState:
     return F @ x, symmetrised(F @ P @ F.T + Q)
 
 
-_H_CACHE: dict[tuple[int, int], Array] = {}
-
-
-def leading_h(m: int, n: int) -> Array:
-    """H = [I_m 0] (m x n): a measurement of the leading ``m`` states."""
-    h = _H_CACHE.get((m, n))
-    if h is None:
-        h = _H_CACHE[(m, n)] = np.eye(m, n)
-    return h
-
-
 def kf_update_leading(x: Array, P: Array, z: Array, R: Array) -> FilterState:
     """Update with the pose measurement, the leading 3 states (H = [I_3 0]): :func:`kf_update_linearised`."""
     x_new, p_new, _, _ = kf_update_leading_innovation(x, P, z, R)

@@ -5,7 +5,7 @@ Neptus-like node in the test, which announces itself to the vehicle's discovery 
 heartbeats, as Neptus does, so the vehicle sends it its EstimatedState and VehicleState:
 
 - the daemon engages (EXTERNAL while it streams), converges, and on SIGTERM releases the loops:
-  the vehicle is back in SERVICE at its supervisor's next check (1 s) and 0.5 s;
+  the vehicle is back in SERVICE within its supervisor's period (1 s) and 0.5 s of the SIGTERM;
 - an operator's plan start and an Abort each end the engagement within 0.5 s and the loops stay
   off; an operator's PlanControl START addressed to the daemon engages it again (the hand-over);
 - a supervisor that refuses external control gets the plain-words message (log, LogBookEntry to

@@ -18,7 +18,7 @@ from filterpy.kalman import update as fp_update
 
 import sim.worlds.scenario as scenario
 from rmpf_link.estimation import TargetMeasurement, ct_ekf, make_estimator, paper_kf
-from rmpf_link.estimation.kalman import kf_predict, kf_update_leading, kf_update_leading_innovation, leading_h
+from rmpf_link.estimation.kalman import kf_predict, kf_update_leading, kf_update_leading_innovation
 from rmpf_link.model.geometry import wrap_angle_rad
 
 TOL = 1e-12
@@ -35,7 +35,7 @@ def fp_kf_predict(x, P, F, Q):
 
 
 def fp_kf_update_leading(x, P, z, R):
-    x_new, p_new = fp_update(x, P, z, R, leading_h(z.shape[0], x.shape[0]))
+    x_new, p_new = fp_update(x, P, z, R, np.eye(z.shape[0], x.shape[0]))  # H = [I 0]
     return x_new, _sym(p_new)
 
 
